@@ -1,0 +1,131 @@
+"""Stateful, batched inference of a trained skill (section 3.3.5) for closed-loop rollouts."""
+
+from __future__ import annotations
+
+import os
+
+import torch
+
+from skill_model.checkpoint import load_skill_model
+from skill_model.mdn import MixtureParams, mixture_mean, sample_mixture
+from skill_model.model import SkillModel
+
+MODES = ("sample", "mean", "low_noise")
+
+
+class SkillPolicy:
+    """Runs a :class:`SkillModel` step by step over ``num_worlds`` worlds with an infinite horizon.
+
+    The encoder state (``(h, c)`` for the LSTM) is carried across the whole rollout and only cleared by
+    :meth:`reset`. Call :meth:`act` once per simulator frame; each world re-predicts every ``hold`` frames
+    (counted from its last reset) and holds its wrench in between (zero-order hold), so e.g. ``hold = 10``
+    runs the skill at 10 Hz inside a 100 Hz simulation. Worlds not due keep their state untouched.
+
+    Modes: ``"sample"`` draws from the mixture (categorical over α, then Gaussian), ``"mean"`` returns the
+    least-squares estimate ``Σ α_i μ_i``, ``"low_noise"`` samples with σ scaled by ``noise_scale``.
+    The predicted wrench is multiplied by ``strength`` (the "default strength" of section 3.2.3).
+    Random draws come from a ``torch.Generator`` seeded with ``seed`` on ``device``.
+    """
+
+    def __init__(
+        self,
+        model: SkillModel,
+        num_worlds: int,
+        mode: str = "sample",
+        hold: int = 1,
+        strength: float = 1.0,
+        noise_scale: float = 0.5,
+        seed: int = 0,
+        device: torch.device | str | None = None,
+    ):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}; got {mode!r}")
+        if num_worlds < 1 or hold < 1:
+            raise ValueError(f"num_worlds and hold must be >= 1; got {num_worlds}, {hold}")
+        self.device = torch.device(device) if device is not None else next(model.parameters()).device
+        self.model = model.to(self.device).eval()
+        self.num_worlds, self.mode, self.hold = num_worlds, mode, hold
+        self.strength, self.noise_scale = float(strength), float(noise_scale)
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(seed)
+        m = model.config.units
+        zeros = torch.zeros(1, num_worlds, m, device=self.device)
+        cell = model.config.cell
+        self._initial = (zeros, zeros) if cell == "lstm" else zeros if cell == "gru" else None
+        self._state = self._initial
+        self._f_h = torch.zeros(num_worlds, 6, device=self.device)
+        self._age = torch.zeros(num_worlds, dtype=torch.long, device=self.device)
+        # frame phases (mod hold) at which some world may be due; a superset, so no device sync is needed
+        self._frame = 0
+        self._phases = {0}
+
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | os.PathLike, num_worlds: int, device: torch.device | str = "cpu", **kwargs
+    ) -> SkillPolicy:
+        """A policy around the model stored at ``path`` (see :func:`skill_model.checkpoint.load_skill_model`)."""
+        return cls(load_skill_model(path, device), num_worlds, device=device, **kwargs)
+
+    def reset(self, mask: torch.Tensor | None = None) -> None:
+        """Clear state and held wrench of the worlds where ``mask (B,)`` is True (all worlds if ``None``);
+        they predict afresh at their next :meth:`act`."""
+        phase = self._frame % self.hold
+        if mask is None:
+            self._state = self._initial
+            self._f_h = torch.zeros_like(self._f_h)
+            self._age = torch.zeros_like(self._age)
+            self._phases = {phase}
+            return
+        if mask.shape != (self.num_worlds,) or mask.dtype != torch.bool:
+            raise ValueError(f"mask must be a bool tensor of shape ({self.num_worlds},); got {mask.dtype} {tuple(mask.shape)}")
+        mask = mask.to(self.device)
+        keep = ~mask
+        self._state = self._merge(keep, self._state, self._initial)
+        self._f_h = torch.where(mask[:, None], 0.0, self._f_h)
+        self._age = torch.where(mask, 0, self._age)
+        self._phases.add(phase)
+
+    @torch.no_grad()
+    def act(self, x: torch.Tensor, x_dot: torch.Tensor, f_h_prev: torch.Tensor) -> torch.Tensor:
+        """Wrench ``f_h (B, 6)`` [N, N m] to apply this frame.
+
+        ``x (B, 7)`` pose ``[x, y, z, qw, qx, qy, qz]`` [m], ``x_dot (B, 6)`` twist ``[v, ω]`` [m/s, rad/s] and
+        ``f_h_prev (B, 6)`` the wrench applied in the previous frame, all in the frames the model was
+        trained in (section 3.4.1), on the policy's device.
+        """
+        rows = self._rows(x, x_dot, f_h_prev)
+        if self._frame % self.hold in self._phases:
+            due = self._age % self.hold == 0
+            params, state = self.model(self.model.standardise_inputs(rows).unsqueeze(1), self._state)
+            f_h = self.strength * self.model.wrench_from_standard(self._draw(params))
+            self._state = self._merge(due, state, self._state)
+            self._f_h = torch.where(due[:, None], f_h, self._f_h)
+        self._frame += 1
+        self._age += 1
+        return self._f_h.clone()
+
+    def _draw(self, params: MixtureParams) -> torch.Tensor:
+        if self.mode == "mean":
+            return mixture_mean(params)
+        scale = 1.0 if self.mode == "sample" else self.noise_scale
+        return sample_mixture(params, self.generator, scale)
+
+    def _rows(self, x: torch.Tensor, x_dot: torch.Tensor, f_h_prev: torch.Tensor) -> torch.Tensor:
+        parts = []
+        for name, arr, width in (("x", x, 7), ("x_dot", x_dot, 6), ("f_h_prev", f_h_prev, 6)):
+            if not isinstance(arr, torch.Tensor) or arr.shape != (self.num_worlds, width):
+                shape = tuple(arr.shape) if hasattr(arr, "shape") else type(arr).__name__
+                raise ValueError(f"{name} must be a tensor of shape ({self.num_worlds}, {width}); got {shape}")
+            if arr.device != self.device:
+                raise ValueError(f"{name} is on {arr.device}, the policy on {self.device}")
+            parts.append(arr.to(torch.float32))
+        return torch.cat(parts, dim=-1)
+
+    @staticmethod
+    def _merge(take_new: torch.Tensor, new, old):
+        """Per-world choice between two encoder states (tensors ``(1, B, m)`` or tuples of them)."""
+        if new is None:
+            return None
+        if isinstance(new, tuple):
+            return tuple(SkillPolicy._merge(take_new, n, o) for n, o in zip(new, old))
+        return torch.where(take_new[None, :, None], new, old)
