@@ -1,0 +1,247 @@
+"""Assembly parts: solid description, visual mesh, SDF on a device and contact sample points.
+
+A part is either built from primitives (fast analytic SDF) or loaded from a triangle mesh (sampled SDF
+grid). Both give a watertight visual mesh (primitives through manifold3d's exact CSG), from which the
+contact samples are drawn: evenly spread surface points plus points along sharp edges (rims, corners),
+so edge-to-edge contact is caught. Samples are grouped into small spatial clusters with a bounding
+sphere for the kernels' broad phase.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+import warp as wp
+
+from warp_assembly.geometry.sdf import SdfShape, mesh_sdf_grid_kernel, sdf_eval_kernel
+
+_KINDS = {"box": 0, "cylinder": 1}
+_OPS = {"union": 0, "subtract": 1}
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """A box or a cylinder placed in the part frame.
+
+    ``size``: box full extents ``(lx, ly, lz)`` m; cylinder ``(radius, length)`` m along local z.
+    ``pos`` (3,) m and ``quat`` ``(qw, qx, qy, qz)`` place it; ``op`` is ``union`` or ``subtract``.
+    """
+
+    kind: str
+    size: tuple
+    pos: tuple = (0.0, 0.0, 0.0)
+    quat: tuple = (1.0, 0.0, 0.0, 0.0)
+    op: str = "union"
+
+    def __post_init__(self):
+        if self.kind not in _KINDS:
+            raise ValueError(f"primitive kind must be one of {sorted(_KINDS)}, got {self.kind!r}")
+        if self.op not in _OPS:
+            raise ValueError(f"primitive op must be one of {sorted(_OPS)}, got {self.op!r}")
+        want = 3 if self.kind == "box" else 2
+        if len(self.size) != want or min(self.size) <= 0.0:
+            raise ValueError(f"{self.kind} size must be {want} positive lengths in m, got {self.size}")
+
+    def mesh(self, sections: int = 96) -> trimesh.Trimesh:
+        if self.kind == "box":
+            m = trimesh.creation.box(extents=self.size)
+        else:
+            m = trimesh.creation.cylinder(radius=self.size[0], height=self.size[1], sections=sections)
+        T = trimesh.transformations.quaternion_matrix(self.quat)
+        T[:3, 3] = self.pos
+        m.apply_transform(T)
+        return m
+
+
+def _csg(primitives: list[Primitive]) -> trimesh.Trimesh:
+    if not primitives or primitives[0].op != "union":
+        raise ValueError("a part's first primitive must be a union (the solid that others cut into)")
+    solid = primitives[0].mesh()
+    for p in primitives[1:]:
+        m = p.mesh()
+        solid = solid.union(m, engine="manifold") if p.op == "union" else solid.difference(m, engine="manifold")
+    return solid
+
+
+@dataclass
+class Part:
+    """A rigid part: its solid, visual mesh and contact samples, all in the part frame (m).
+
+    Attributes:
+        name: label used in logs and recordings.
+        mesh: watertight visual/collision mesh.
+        primitives: analytic description (empty for mesh parts).
+        surface_points: (S, 3) evenly spread surface samples.
+        edge_points: (E, 3) samples along sharp edges.
+    """
+
+    name: str
+    mesh: trimesh.Trimesh
+    primitives: list[Primitive] = field(default_factory=list)
+    surface_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    edge_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    grid_resolution: float = 0.0
+
+    @staticmethod
+    def from_primitives(name: str, primitives: list[Primitive], spacing: float) -> "Part":
+        """Build a part from primitives; ``spacing`` (m) is the contact sample spacing."""
+        part = Part(name=name, mesh=_csg(list(primitives)), primitives=list(primitives))
+        part._sample(spacing)
+        return part
+
+    @staticmethod
+    def from_mesh_file(name: str, path: str, spacing: float, grid_resolution: float, scale: float = 1.0) -> "Part":
+        """Load an STL/OBJ/PLY mesh (units: m after ``scale``) as a part with a sampled SDF grid."""
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"mesh file for part {name!r} not found: {path}")
+        try:
+            mesh = trimesh.load(path, force="mesh")
+        except Exception as exc:  # trimesh raises many types for unreadable files
+            raise ValueError(f"cannot read mesh file {path!r} for part {name!r}: {exc}") from exc
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise ValueError(f"mesh file {path!r} holds no triangles")
+        mesh.apply_scale(scale)
+        if not mesh.is_watertight:
+            raise ValueError(
+                f"mesh {path!r} is not watertight: inside/outside (the SDF sign) is undefined; repair it first"
+            )
+        if grid_resolution <= 0.0:
+            raise ValueError(f"grid_resolution must be > 0 m, got {grid_resolution}")
+        part = Part(name=name, mesh=mesh, grid_resolution=grid_resolution)
+        part._sample(spacing)
+        return part
+
+    # ------------------------------------------------------------------ sampling
+    def _sample(self, spacing: float) -> None:
+        if spacing <= 0.0:
+            raise ValueError(f"sample spacing must be > 0 m, got {spacing}")
+        rng = np.random.default_rng(0)  # geometry is part of the task, not of the run's seed
+        count = int(np.ceil(self.mesh.area / spacing**2 * 1.3))
+        pts, _ = trimesh.sample.sample_surface_even(self.mesh, count, radius=0.8 * spacing, seed=rng)
+        self.surface_points = np.asarray(pts, dtype=np.float64)
+        self.edge_points = _sample_sharp_edges(self.mesh, 0.5 * spacing)
+        if self.primitives:  # snap faceted-cylinder samples onto the analytic surface
+            self.surface_points = self._project(self.surface_points)
+            self.edge_points = self._project(self.edge_points)
+
+    def _project(self, pts: np.ndarray) -> np.ndarray:
+        if len(pts) == 0:
+            return pts
+        eps = 1e-6
+        d = self.sdf(pts)
+        grad = np.stack(
+            [(self.sdf(pts + e) - self.sdf(pts - e)) / (2 * eps) for e in np.eye(3) * eps], axis=1
+        )
+        grad /= np.maximum(np.linalg.norm(grad, axis=1, keepdims=True), 1e-12)
+        return pts - d[:, None] * grad
+
+    # ------------------------------------------------------------------ device data
+    def sdf_shape(self, device: str) -> SdfShape:
+        """The part's solid as a Warp ``SdfShape`` on ``device``."""
+        s = SdfShape()
+        if self.primitives:
+            xf = [
+                wp.transform(wp.vec3(*p.pos), wp.quat(p.quat[1], p.quat[2], p.quat[3], p.quat[0]))
+                for p in self.primitives
+            ]
+            params = [
+                wp.vec4(p.size[0] / 2, p.size[1] / 2, p.size[2] / 2, 0.0)
+                if p.kind == "box"
+                else wp.vec4(p.size[0], p.size[1] / 2, 0.0, 0.0)
+                for p in self.primitives
+            ]
+            s.prim_type = wp.array([_KINDS[p.kind] for p in self.primitives], dtype=wp.int32, device=device)
+            s.prim_op = wp.array([_OPS[p.op] for p in self.primitives], dtype=wp.int32, device=device)
+            s.prim_xform = wp.array(xf, dtype=wp.transform, device=device)
+            s.prim_params = wp.array(params, dtype=wp.vec4, device=device)
+            s.count = len(self.primitives)
+            s.grid = wp.zeros((2, 2, 2), dtype=wp.float32, device=device)
+            s.grid_origin = wp.vec3(0.0)
+            s.grid_spacing = 1.0
+        else:
+            s.prim_type = wp.array([2], dtype=wp.int32, device=device)
+            s.prim_op = wp.array([0], dtype=wp.int32, device=device)
+            s.prim_xform = wp.array([wp.transform_identity()], dtype=wp.transform, device=device)
+            s.prim_params = wp.zeros(1, dtype=wp.vec4, device=device)
+            s.count = 1
+            origin, grid = self._mesh_grid(device)
+            s.grid = grid
+            s.grid_origin = wp.vec3(*origin)
+            s.grid_spacing = self.grid_resolution
+        return s
+
+    def _mesh_grid(self, device: str):
+        h = self.grid_resolution
+        lo = self.mesh.bounds[0] - 3 * h
+        hi = self.mesh.bounds[1] + 3 * h
+        n = np.ceil((hi - lo) / h).astype(int) + 1
+        if np.prod(n) > 64**3 * 8:
+            raise ValueError(f"SDF grid {tuple(n)} for part {self.name!r} too large; raise grid_resolution")
+        mesh = wp.Mesh(
+            points=wp.array(self.mesh.vertices, dtype=wp.vec3, device=device),
+            indices=wp.array(self.mesh.faces.reshape(-1), dtype=wp.int32, device=device),
+        )
+        grid = wp.zeros(tuple(int(v) for v in n), dtype=wp.float32, device=device)
+        max_dist = float(np.linalg.norm(hi - lo))
+        wp.launch(mesh_sdf_grid_kernel, dim=grid.shape, inputs=[mesh.id, wp.vec3(*lo), h, max_dist, grid], device=device)
+        self._keep_mesh = mesh  # the grid was filled; keep the BVH alive for the lifetime of the part
+        return lo, grid
+
+    def sdf(self, points: np.ndarray, device: str = "cpu") -> np.ndarray:
+        """Signed distance (m) of (N, 3) points in the part frame; negative inside."""
+        pts = wp.array(np.asarray(points, dtype=np.float32), dtype=wp.vec3, device=device)
+        out = wp.zeros(len(points), dtype=wp.float32, device=device)
+        wp.launch(sdf_eval_kernel, dim=len(points), inputs=[self.sdf_shape(device), pts, out], device=device)
+        return out.numpy().astype(np.float64)
+
+
+def _sample_sharp_edges(mesh: trimesh.Trimesh, spacing: float, angle_deg: float = 30.0) -> np.ndarray:
+    angles = mesh.face_adjacency_angles
+    edges = mesh.face_adjacency_edges[angles > np.radians(angle_deg)]
+    if len(edges) == 0:
+        return np.zeros((0, 3))
+    a = mesh.vertices[edges[:, 0]]
+    b = mesh.vertices[edges[:, 1]]
+    out = []
+    for pa, pb in zip(a, b):
+        n = max(int(np.ceil(np.linalg.norm(pb - pa) / spacing)), 1)
+        t = (np.arange(n) + 0.5) / n
+        out.append(pa + t[:, None] * (pb - pa))
+    pts = np.concatenate(out)
+    # merge near-duplicates (edges shared by coplanar triangle splits)
+    key = np.round(pts / (0.25 * spacing)).astype(np.int64)
+    _, idx = np.unique(key, axis=0, return_index=True)
+    return pts[np.sort(idx)]
+
+
+@dataclass
+class SampleClusters:
+    """Contact samples sorted into spatial clusters, for the broad phase.
+
+    points: (P, 3) part frame, sorted by cluster; start: (C+1,) offsets; center: (C, 3); radius: (C,).
+    """
+
+    points: np.ndarray
+    start: np.ndarray
+    center: np.ndarray
+    radius: np.ndarray
+
+
+def cluster_points(points: np.ndarray, cell: float) -> SampleClusters:
+    """Group (P, 3) points into cubic cells of edge ``cell`` (m)."""
+    if len(points) == 0:
+        z = np.zeros((0, 3))
+        return SampleClusters(z, np.zeros(1, dtype=np.int32), z, np.zeros(0))
+    key = np.floor(points / cell).astype(np.int64)
+    _, inv = np.unique(key, axis=0, return_inverse=True)
+    order = np.argsort(inv, kind="stable")
+    pts = points[order]
+    inv = inv.reshape(-1)[order]
+    counts = np.bincount(inv)
+    start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    center = np.stack([pts[start[i] : start[i + 1]].mean(0) for i in range(len(counts))])
+    radius = np.array([np.linalg.norm(pts[start[i] : start[i + 1]] - center[i], axis=1).max() for i in range(len(counts))])
+    return SampleClusters(pts, start, center, radius)

@@ -1,0 +1,146 @@
+"""Signed distance functions of assembly parts, evaluated inside Warp kernels.
+
+A part's solid is a constructive sequence of primitives, each placed by a transform in the part
+frame: ``union`` takes ``min(d, d_i)``, ``subtract`` takes ``max(d, -d_i)``. With exact primitive
+distances this never overestimates the true distance, which the contact broad phase relies on
+(a cluster of sample points whose centre is farther than its radius cannot touch). Arbitrary CAD
+parts use a sampled distance grid with trilinear interpolation (``PRIM_GRID``).
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+PRIM_BOX = wp.constant(0)
+PRIM_CYLINDER = wp.constant(1)
+PRIM_GRID = wp.constant(2)
+
+OP_UNION = wp.constant(0)
+OP_SUBTRACT = wp.constant(1)
+
+SDF_FAR = wp.constant(1.0e6)
+
+
+@wp.struct
+class SdfShape:
+    """One part's solid, in its own frame.
+
+    ``params`` per primitive: box ``(hx, hy, hz, 0)`` half extents; cylinder ``(r, h, 0, 0)`` radius and
+    half height along the local z axis; grid ``(0, 0, 0, 0)`` (the grid arrays below are used).
+    """
+
+    prim_type: wp.array(dtype=wp.int32)
+    prim_op: wp.array(dtype=wp.int32)
+    prim_xform: wp.array(dtype=wp.transform)
+    prim_params: wp.array(dtype=wp.vec4)
+    count: wp.int32
+    grid: wp.array3d(dtype=wp.float32)
+    grid_origin: wp.vec3
+    grid_spacing: wp.float32
+
+
+@wp.func
+def sdf_box(p: wp.vec3, h: wp.vec3) -> float:
+    q = wp.vec3(wp.abs(p[0]) - h[0], wp.abs(p[1]) - h[1], wp.abs(p[2]) - h[2])
+    outside = wp.length(wp.vec3(wp.max(q[0], 0.0), wp.max(q[1], 0.0), wp.max(q[2], 0.0)))
+    inside = wp.min(wp.max(q[0], wp.max(q[1], q[2])), 0.0)
+    return outside + inside
+
+
+@wp.func
+def sdf_cylinder(p: wp.vec3, radius: float, half_height: float) -> float:
+    dr = wp.sqrt(p[0] * p[0] + p[1] * p[1]) - radius
+    dz = wp.abs(p[2]) - half_height
+    outside = wp.sqrt(wp.max(dr, 0.0) * wp.max(dr, 0.0) + wp.max(dz, 0.0) * wp.max(dz, 0.0))
+    return wp.min(wp.max(dr, dz), 0.0) + outside
+
+
+@wp.func
+def sdf_grid(shape: SdfShape, p: wp.vec3) -> float:
+    """Trilinear interpolation of the sampled grid; outside it, distance to the grid box plus the border value."""
+    u = (p - shape.grid_origin) / shape.grid_spacing
+    nx = shape.grid.shape[0]
+    ny = shape.grid.shape[1]
+    nz = shape.grid.shape[2]
+    cx = wp.clamp(u[0], 0.0, float(nx - 1) - 1.0e-4)
+    cy = wp.clamp(u[1], 0.0, float(ny - 1) - 1.0e-4)
+    cz = wp.clamp(u[2], 0.0, float(nz - 1) - 1.0e-4)
+    i = int(cx)
+    j = int(cy)
+    k = int(cz)
+    fx = cx - float(i)
+    fy = cy - float(j)
+    fz = cz - float(k)
+    c00 = wp.lerp(shape.grid[i, j, k], shape.grid[i + 1, j, k], fx)
+    c10 = wp.lerp(shape.grid[i, j + 1, k], shape.grid[i + 1, j + 1, k], fx)
+    c01 = wp.lerp(shape.grid[i, j, k + 1], shape.grid[i + 1, j, k + 1], fx)
+    c11 = wp.lerp(shape.grid[i, j + 1, k + 1], shape.grid[i + 1, j + 1, k + 1], fx)
+    d = wp.lerp(wp.lerp(c00, c10, fy), wp.lerp(c01, c11, fy), fz)
+    outside = wp.length(wp.vec3(u[0] - cx, u[1] - cy, u[2] - cz)) * shape.grid_spacing
+    return d + outside
+
+
+@wp.func
+def sdf_primitive(shape: SdfShape, i: int, p_part: wp.vec3) -> float:
+    p = wp.transform_point(wp.transform_inverse(shape.prim_xform[i]), p_part)
+    prm = shape.prim_params[i]
+    kind = shape.prim_type[i]
+    if kind == PRIM_BOX:
+        return sdf_box(p, wp.vec3(prm[0], prm[1], prm[2]))
+    if kind == PRIM_CYLINDER:
+        return sdf_cylinder(p, prm[0], prm[1])
+    return sdf_grid(shape, p)
+
+
+@wp.func
+def sdf_eval(shape: SdfShape, p: wp.vec3) -> float:
+    """Signed distance of point ``p`` (part frame, m) to the part: negative inside."""
+    d = SDF_FAR
+    for i in range(shape.count):
+        di = sdf_primitive(shape, i, p)
+        if shape.prim_op[i] == OP_UNION:
+            d = wp.min(d, di)
+        else:
+            d = wp.max(d, -di)
+    return d
+
+
+@wp.func
+def sdf_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec3:
+    """Outward unit normal by central differences (robust across CSG seams and grid cells)."""
+    ex = wp.vec3(eps, 0.0, 0.0)
+    ey = wp.vec3(0.0, eps, 0.0)
+    ez = wp.vec3(0.0, 0.0, eps)
+    g = wp.vec3(
+        sdf_eval(shape, p + ex) - sdf_eval(shape, p - ex),
+        sdf_eval(shape, p + ey) - sdf_eval(shape, p - ey),
+        sdf_eval(shape, p + ez) - sdf_eval(shape, p - ez),
+    )
+    n = wp.length(g)
+    if n < 1.0e-12:
+        return wp.vec3(0.0, 0.0, 1.0)
+    return g / n
+
+
+@wp.kernel
+def sdf_eval_kernel(shape: SdfShape, points: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.float32)):
+    tid = wp.tid()
+    out[tid] = sdf_eval(shape, points[tid])
+
+
+@wp.kernel
+def mesh_sdf_grid_kernel(
+    mesh: wp.uint64,
+    origin: wp.vec3,
+    spacing: float,
+    max_dist: float,
+    grid: wp.array3d(dtype=wp.float32),
+):
+    i, j, k = wp.tid()
+    p = origin + wp.vec3(float(i), float(j), float(k)) * spacing
+    q = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist)
+    if q.result:
+        closest = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+        grid[i, j, k] = q.sign * wp.length(p - closest)
+    else:
+        grid[i, j, k] = max_dist

@@ -1,0 +1,80 @@
+"""Compliant frictional point contact, linearised for an implicit step (eq. 3.2-3.6).
+
+For a sample point at offset ``r`` from the centre of mass, penetrating ``d`` > 0 along the contact
+normal ``n`` (pointing out of the other body, i.e. the direction the active part is pushed), the force
+on the active part at the new (unknown) point velocity ``w' = v' + omega' x r`` is
+
+    f = k_p d n  -  K w',   K = (k_p h + k_d ramp(d)) n n^T + c_t (I - n n^T)
+
+The ``k_p h`` term is the spring's own change of depth over the step (what makes the step implicit
+and unconditionally stable, the role of ODE's CFM, eq. 3.6). ``c_t`` is the tangential damper: very
+stiff while sticking and ``mu lambda / |w_t|`` while slipping, from the previous velocity (lagged).
+Mapped to the body twist with ``J = [I, -[r]x]`` this adds ``J^T K J`` to the 6x6 system matrix and
+``J^T k_p d n`` to its right-hand side; both are returned as 3x3 blocks.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+
+@wp.func
+def skew(r: wp.vec3) -> wp.mat33:
+    return wp.mat33(0.0, -r[2], r[1], r[2], 0.0, -r[0], -r[1], r[0], 0.0)
+
+
+@wp.func
+def contact_stiffness(
+    d: float,
+    n: wp.vec3,
+    w_prev: wp.vec3,
+    h: float,
+    k_p: float,
+    k_d: float,
+    ramp_depth: float,
+    mu: float,
+    c_stick: float,
+    slip_velocity: float,
+) -> wp.mat33:
+    """The 3x3 contact damping ``K`` of one penetrating point (see module docstring)."""
+    ramp = wp.min(d / ramp_depth, 1.0)
+    c_n = k_p * h + k_d * ramp
+    vn_prev = wp.dot(w_prev, n)
+    lam = k_p * d + k_d * ramp * wp.max(-vn_prev, 0.0)
+    wt = w_prev - vn_prev * n
+    c_t = wp.min(c_stick, mu * lam / wp.max(wp.length(wt), slip_velocity))
+    nn = wp.outer(n, n)
+    return c_n * nn + c_t * (wp.identity(n=3, dtype=float) - nn)
+
+
+@wp.func
+def block_top_right(K: wp.mat33, r: wp.vec3) -> wp.mat33:
+    """Upper-right block ``-K [r]x`` of ``J^T K J`` (the lower-left is its transpose)."""
+    return -K * skew(r)
+
+
+@wp.func
+def block_bottom_right(K: wp.mat33, r: wp.vec3) -> wp.mat33:
+    """Lower-right block ``-[r]x K [r]x`` of ``J^T K J``."""
+    S = skew(r)
+    return -S * K * S
+
+
+@wp.func
+def solve_blocks(P: wp.mat33, Q: wp.mat33, R: wp.mat33, b1: wp.vec3, b2: wp.vec3) -> wp.spatial_vector:
+    """Solve ``[[P, Q], [Q^T, R]] u = [b1, b2]`` (SPD) by its Schur complement in 3x3 blocks."""
+    Pinv = wp.inverse(P)
+    S = R - wp.transpose(Q) * Pinv * Q
+    u2 = wp.inverse(S) * (b2 - wp.transpose(Q) * (Pinv * b1))
+    u1 = Pinv * (b1 - Q * u2)
+    return wp.spatial_vector(u1, u2)
+
+
+@wp.func
+def integrate_pose(p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, h: float) -> wp.transform:
+    """Advance a pose by the world-frame twist ``(v, w)`` over ``h`` seconds (exact rotation)."""
+    angle = wp.length(w) * h
+    dq = wp.quat_identity()
+    if angle > 1.0e-12:
+        dq = wp.quat_from_axis_angle(w / wp.length(w), angle)
+    return wp.transform(p + v * h, wp.normalize(dq * q))

@@ -1,0 +1,238 @@
+"""The fused frame kernel: one thread per world advances one 100 Hz frame (all substeps).
+
+Per substep: broad phase by sample clusters (a cluster whose centre is farther from the other part
+than its radius is skipped), narrow phase per sample point, assembly of the 6x6 linearly implicit
+system (damping eq. 3.7 + contact springs/dampers + friction, ``contact.py``), a 3x3-block solve and
+the pose update. State stays in registers across substeps; one launch per frame.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from warp_assembly.geometry.sdf import SdfShape, sdf_eval, sdf_normal
+from warp_assembly.sim.contact import (
+    block_bottom_right,
+    block_top_right,
+    contact_stiffness,
+    integrate_pose,
+    solve_blocks,
+)
+
+STATUS_OK = wp.constant(0)
+STATUS_NONFINITE_INPUT = wp.constant(1)
+STATUS_NONFINITE_STATE = wp.constant(2)
+STATUS_PENETRATION = wp.constant(3)
+STATUS_SPEED = wp.constant(4)
+
+
+@wp.struct
+class Samples:
+    """Contact sample points of one part (its own frame), sorted into clusters."""
+
+    points: wp.array(dtype=wp.vec3)
+    start: wp.array(dtype=wp.int32)
+    center: wp.array(dtype=wp.vec3)
+    radius: wp.array(dtype=wp.float32)
+    clusters: wp.int32
+
+
+@wp.struct
+class StepParams:
+    h: float
+    substeps: wp.int32
+    mass: float
+    inertia: wp.vec3
+    d_lin: float
+    d_rot: float
+    k_p: float
+    k_d: float
+    ramp_depth: float
+    mu: float
+    c_stick: float
+    slip_velocity: float
+    normal_eps: float
+    max_penetration: float
+    max_speed: float
+    bound_center: wp.vec3
+    bound_radius: float
+
+
+@wp.func
+def finite6(v: wp.spatial_vector) -> bool:
+    ok = True
+    for i in range(6):
+        if not wp.isfinite(v[i]):
+            ok = False
+    return ok
+
+
+@wp.kernel
+def frame_kernel(
+    passive: SdfShape,
+    active: SdfShape,
+    active_samples: Samples,
+    passive_samples: Samples,
+    prm: StepParams,
+    f_h: wp.array(dtype=wp.spatial_vector),
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    status: wp.array(dtype=wp.int32),
+    contact_wrench: wp.array(dtype=wp.spatial_vector),
+    max_depth: wp.array(dtype=wp.float32),
+    contact_count: wp.array(dtype=wp.int32),
+):
+    tid = wp.tid()
+    if status[tid] != STATUS_OK:
+        return
+    fh = f_h[tid]
+    if not finite6(fh):
+        status[tid] = STATUS_NONFINITE_INPUT
+        return
+    f_ext = wp.spatial_top(fh)
+    t_ext = wp.spatial_bottom(fh)
+
+    X = body_q[tid]
+    p = wp.transform_get_translation(X)
+    q = wp.transform_get_rotation(X)
+    qd = body_qd[tid]
+    v = wp.spatial_top(qd)
+    w = wp.spatial_bottom(qd)
+    h = prm.h
+    eye = wp.identity(n=3, dtype=float)
+
+    wrench_f = wp.vec3(0.0)
+    wrench_t = wp.vec3(0.0)
+    deepest = float(0.0)
+    touching = int(0)
+
+    for _s in range(prm.substeps):
+        R = wp.quat_to_matrix(q)
+        I_world = R * wp.diag(prm.inertia) * wp.transpose(R)
+        P = eye * (prm.mass / h + prm.d_lin)
+        Q = wp.mat33(0.0)
+        Rb = I_world / h + eye * prm.d_rot
+        b1 = v * (prm.mass / h) + f_ext
+        b2 = I_world * w / h + t_ext
+
+        # whole-body broad phase: the active part's bounding sphere against the passive solid
+        centre = p + R * prm.bound_center
+        if sdf_eval(passive, centre) < prm.bound_radius:
+            # active samples against the passive solid (normal: out of the passive part)
+            for c in range(active_samples.clusters):
+                cc = p + R * active_samples.center[c]
+                if sdf_eval(passive, cc) < active_samples.radius[c]:
+                    for i in range(active_samples.start[c], active_samples.start[c + 1]):
+                        r = R * active_samples.points[i]
+                        x = p + r
+                        phi = sdf_eval(passive, x)
+                        if phi < 0.0:
+                            d = -phi
+                            n = sdf_normal(passive, x, prm.normal_eps)
+                            K = contact_stiffness(d, n, v + wp.cross(w, r), h, prm.k_p, prm.k_d, prm.ramp_depth,
+                                                  prm.mu, prm.c_stick, prm.slip_velocity)
+                            fk = n * (prm.k_p * d)
+                            P += K
+                            Q += block_top_right(K, r)
+                            Rb += block_bottom_right(K, r)
+                            b1 += fk
+                            b2 += wp.cross(r, fk)
+                            deepest = wp.max(deepest, d)
+                            touching += 1
+            # passive edge samples against the active solid (normal: into the active part's outside, negated)
+            for c in range(passive_samples.clusters):
+                ca = wp.quat_rotate_inv(q, passive_samples.center[c] - p)
+                if sdf_eval(active, ca) < passive_samples.radius[c]:
+                    for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
+                        e = passive_samples.points[i]
+                        ea = wp.quat_rotate_inv(q, e - p)
+                        phi = sdf_eval(active, ea)
+                        if phi < 0.0:
+                            d = -phi
+                            n = -wp.quat_rotate(q, sdf_normal(active, ea, prm.normal_eps))
+                            r = e - p
+                            K = contact_stiffness(d, n, v + wp.cross(w, r), h, prm.k_p, prm.k_d, prm.ramp_depth,
+                                                  prm.mu, prm.c_stick, prm.slip_velocity)
+                            fk = n * (prm.k_p * d)
+                            P += K
+                            Q += block_top_right(K, r)
+                            Rb += block_bottom_right(K, r)
+                            b1 += fk
+                            b2 += wp.cross(r, fk)
+                            deepest = wp.max(deepest, d)
+                            touching += 1
+
+        u = solve_blocks(P, Q, Rb, b1, b2)
+        v_new = wp.spatial_top(u)
+        w_new = wp.spatial_bottom(u)
+        # contact wrench consistent with the implicit step: M (u' - u)/h + D u' - f_h
+        wrench_f += (v_new - v) * (prm.mass / h) + v_new * prm.d_lin - f_ext
+        wrench_t += I_world * (w_new - w) / h + w_new * prm.d_rot - t_ext
+        Xn = integrate_pose(p, q, v_new, w_new, h)
+        p = wp.transform_get_translation(Xn)
+        q = wp.transform_get_rotation(Xn)
+        v = v_new
+        w = w_new
+
+    scale = 1.0 / float(prm.substeps)
+    state_ok = wp.isfinite(p[0]) and wp.isfinite(p[1]) and wp.isfinite(p[2]) and wp.isfinite(q[3])
+    state_ok = state_ok and finite6(wp.spatial_vector(v, w))
+    if not state_ok:
+        status[tid] = STATUS_NONFINITE_STATE
+        return
+    if deepest > prm.max_penetration:
+        status[tid] = STATUS_PENETRATION
+        return
+    if wp.length(v) > prm.max_speed:
+        status[tid] = STATUS_SPEED
+        return
+    body_q[tid] = wp.transform(p, q)
+    body_qd[tid] = wp.spatial_vector(v, w)
+    contact_wrench[tid] = wp.spatial_vector(wrench_f * scale, wrench_t * scale)
+    max_depth[tid] = deepest
+    contact_count[tid] = touching
+
+
+@wp.kernel
+def export_state_kernel(
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    x: wp.array2d(dtype=wp.float32),
+    x_dot: wp.array2d(dtype=wp.float32),
+):
+    """Warp state -> thesis order ``x = [x, y, z, qw, qx, qy, qz]``, ``x_dot = [v, omega]`` (the one place)."""
+    tid = wp.tid()
+    X = body_q[tid]
+    p = wp.transform_get_translation(X)
+    q = wp.transform_get_rotation(X)
+    x[tid, 0] = p[0]
+    x[tid, 1] = p[1]
+    x[tid, 2] = p[2]
+    x[tid, 3] = q[3]
+    x[tid, 4] = q[0]
+    x[tid, 5] = q[1]
+    x[tid, 6] = q[2]
+    qd = body_qd[tid]
+    for i in range(6):
+        x_dot[tid, i] = qd[i]
+
+
+@wp.kernel
+def import_state_kernel(
+    x: wp.array2d(dtype=wp.float32),
+    x_dot: wp.array2d(dtype=wp.float32),
+    mask: wp.array(dtype=wp.int32),
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    status: wp.array(dtype=wp.int32),
+):
+    """Thesis order -> Warp state for the worlds with ``mask != 0`` (resets their status)."""
+    tid = wp.tid()
+    if mask[tid] == 0:
+        return
+    q = wp.normalize(wp.quat(x[tid, 4], x[tid, 5], x[tid, 6], x[tid, 3]))
+    body_q[tid] = wp.transform(wp.vec3(x[tid, 0], x[tid, 1], x[tid, 2]), q)
+    body_qd[tid] = wp.spatial_vector(
+        x_dot[tid, 0], x_dot[tid, 1], x_dot[tid, 2], x_dot[tid, 3], x_dot[tid, 4], x_dot[tid, 5]
+    )
+    status[tid] = STATUS_OK

@@ -1,0 +1,245 @@
+"""``AssemblySim``: B assembly worlds of one task, advanced in lockstep at 100 Hz.
+
+The public state is torch (zero-copy views of Warp arrays on the same device) in the thesis'
+convention: ``x`` (B, 7) pose of A in O ``[x, y, z, qw, qx, qy, qz]``, ``x_dot`` (B, 6) twist ``[v, omega]``
+in O, ``f_h`` (B, 6) wrench ``[f, tau]`` in A_o (applied at A's origin with O's orientation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import warp as wp
+
+from warp_assembly.geometry.parts import Part, cluster_points
+from warp_assembly.sim.kernels import Samples, StepParams, export_state_kernel, frame_kernel, import_state_kernel
+from warp_assembly.sim.params import SimParams
+from warp_assembly.sim.pose import quat_angle
+from warp_assembly.tasks.base import AssemblyTask
+
+STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed"}
+
+
+@dataclass
+class SimState:
+    """One recorded frame of all worlds (torch tensors on the simulator's device).
+
+    x: (B, 7); x_dot: (B, 6); contact_wrench: (B, 6) total contact wrench on the active part at A's
+    origin in O, averaged over the frame's substeps; max_depth: (B,) m deepest penetration;
+    contacts: (B,) number of penetrating samples; status: (B,) int32 (``STATUS_NAMES``); time: frame time (s)
+    since the last full reset; world_time: (B,) s since each world's own reset.
+    """
+
+    x: torch.Tensor
+    x_dot: torch.Tensor
+    contact_wrench: torch.Tensor
+    max_depth: torch.Tensor
+    contacts: torch.Tensor
+    status: torch.Tensor
+    time: float
+    world_time: torch.Tensor
+
+
+def make_samples(points: np.ndarray, cell: float, device: str) -> Samples:
+    """Cluster (P, 3) part-frame points into a Warp ``Samples`` struct on ``device``."""
+    cl = cluster_points(points, cell)
+    s = Samples()
+    s.points = wp.array(cl.points.astype(np.float32), dtype=wp.vec3, device=device)
+    s.start = wp.array(cl.start, dtype=wp.int32, device=device)
+    s.center = wp.array(cl.center.astype(np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
+    # pad the radius by the float32 rounding of the transform so culling stays conservative
+    s.radius = wp.array((cl.radius + 1e-6).astype(np.float32), dtype=wp.float32, device=device)
+    s.clusters = len(cl.radius)
+    return s
+
+
+def step_params(p: SimParams, active: Part) -> StepParams:
+    """Pack ``SimParams`` (and the active part's bounding sphere) for the kernel."""
+    sp = StepParams()
+    sp.h = p.dt
+    sp.substeps = p.substeps
+    sp.mass = p.mass
+    sp.inertia = wp.vec3(*p.inertia)
+    sp.d_lin = p.d_lin
+    sp.d_rot = p.d_rot
+    sp.k_p = p.k_p
+    sp.k_d = p.k_d
+    sp.ramp_depth = p.ramp_depth
+    sp.mu = p.mu
+    sp.c_stick = p.c_stick
+    sp.slip_velocity = p.slip_velocity
+    sp.normal_eps = p.normal_eps
+    sp.max_penetration = p.max_penetration
+    sp.max_speed = p.max_speed
+    pts = np.concatenate([active.surface_points, active.edge_points])
+    centre = 0.5 * (pts.min(0) + pts.max(0))
+    sp.bound_center = wp.vec3(*centre.astype(np.float32))
+    sp.bound_radius = float(np.linalg.norm(pts - centre, axis=1).max() + 1e-5)
+    return sp
+
+
+class AssemblySim:
+    """Batched simulator of ``num_worlds`` copies of ``task`` on ``device``.
+
+    Args:
+        task: the assembly task (parts, default parameters, start sampler).
+        num_worlds: B.
+        params: overrides ``task.sim_params`` when given.
+        device: Warp/torch device, e.g. ``"cpu"`` or ``"cuda:0"``.
+        cluster_cell: edge (m) of the broad-phase cells; default 4 sample spacings.
+        nonfinite_input: ``"raise"`` (default) rejects a non-finite ``f_h`` with an error naming the worlds;
+            ``"flag"`` marks those worlds ``nonfinite_input`` and leaves the others running.
+    """
+
+    def __init__(self, task: AssemblyTask, num_worlds: int, params: SimParams | None = None, device: str = "cpu",
+                 cluster_cell: float | None = None, nonfinite_input: str = "raise"):
+        if int(num_worlds) < 1:
+            raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
+        if nonfinite_input not in ("raise", "flag"):
+            raise ValueError(f"nonfinite_input must be 'raise' or 'flag', got {nonfinite_input!r}")
+        self.task = task
+        self.num_worlds = int(num_worlds)
+        self.params = params if params is not None else task.sim_params
+        self.device = str(wp.get_device(device))
+        self.nonfinite_input = nonfinite_input
+        B = self.num_worlds
+        span = float(np.max(task.active.mesh.extents))
+        cell = cluster_cell if cluster_cell is not None else max(span / 8.0, 1e-4)
+        active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
+        self._passive_shape = task.passive.sdf_shape(self.device)
+        self._active_shape = task.active.sdf_shape(self.device)
+        self._active_samples = make_samples(active_pts, cell, self.device)
+        self._passive_samples = make_samples(task.passive.edge_points, cell, self.device)
+        self._step_params = step_params(self.params, task.active)
+        d = self.device
+        self._body_q = wp.zeros(B, dtype=wp.transform, device=d)
+        self._body_qd = wp.zeros(B, dtype=wp.spatial_vector, device=d)
+        self._status = wp.zeros(B, dtype=wp.int32, device=d)
+        self._wrench = wp.zeros(B, dtype=wp.spatial_vector, device=d)
+        self._depth = wp.zeros(B, dtype=wp.float32, device=d)
+        self._count = wp.zeros(B, dtype=wp.int32, device=d)
+        self._x = wp.zeros((B, 7), dtype=wp.float32, device=d)
+        self._x_dot = wp.zeros((B, 6), dtype=wp.float32, device=d)
+        self._f_h = torch.zeros(B, 6, dtype=torch.float32, device=d)
+        self.time = 0.0
+        self.world_time = torch.zeros(B, dtype=torch.float64, device=d)
+        self.reset(torch.tensor([[0, 0, 0, 1, 0, 0, 0]], dtype=torch.float32).expand(B, 7))
+
+    # ------------------------------------------------------------------ boundary checks
+    def _as_batch(self, t, cols: int, name: str, rows: int | None = None) -> torch.Tensor:
+        t = torch.as_tensor(t)
+        rows = self.num_worlds if rows is None else rows
+        if t.shape != (rows, cols):
+            raise ValueError(f"{name} must have shape ({rows}, {cols}), got {tuple(t.shape)}")
+        if not t.is_floating_point():
+            raise TypeError(f"{name} must be a floating-point tensor, got {t.dtype}")
+        return t.to(device=self.device, dtype=torch.float32).contiguous()
+
+    # ------------------------------------------------------------------ API
+    def reset(self, start_poses, worlds=None, start_twists=None) -> SimState:
+        """Place worlds at ``start_poses`` (n, 7) and zero their twist (or ``start_twists`` (n, 6)).
+
+        ``worlds``: indices (n,) or bool mask (B,) of the worlds to reset; all when None. Resetting also
+        clears a world's instability flag and its time.
+        """
+        idx = self._world_index(worlds)
+        n = len(idx)
+        x = self._as_batch(start_poses, 7, "start_poses", rows=n)
+        qn = x[:, 3:].norm(dim=1)
+        if not torch.isfinite(x).all():
+            raise ValueError("start_poses contain NaN or inf")
+        if ((qn - 1.0).abs() > 1e-3).any():
+            bad = idx[((qn - 1.0).abs() > 1e-3).nonzero()[:, 0]].tolist()[:8]
+            raise ValueError(f"start_poses quaternions must be unit [qw, qx, qy, qz]; worlds {bad} have norms "
+                             f"{qn[(qn - 1.0).abs() > 1e-3][:8].tolist()}")
+        xd = torch.zeros(n, 6, device=self.device) if start_twists is None else self._as_batch(start_twists, 6, "start_twists", rows=n)
+        full_x = torch.zeros(self.num_worlds, 7, device=self.device)
+        full_xd = torch.zeros(self.num_worlds, 6, device=self.device)
+        mask = torch.zeros(self.num_worlds, dtype=torch.int32, device=self.device)
+        full_x[idx] = x
+        full_xd[idx] = xd
+        mask[idx] = 1
+        wp.launch(import_state_kernel, dim=self.num_worlds, device=self.device,
+                  inputs=[wp.from_torch(full_x), wp.from_torch(full_xd), wp.from_torch(mask)],
+                  outputs=[self._body_q, self._body_qd, self._status])
+        m = mask.bool()
+        wp.to_torch(self._wrench)[m] = 0.0
+        wp.to_torch(self._depth)[m] = 0.0
+        wp.to_torch(self._count)[m] = 0
+        self.world_time[m] = 0.0
+        if n == self.num_worlds:
+            self.time = 0.0
+        return self.state()
+
+    def step(self, f_h) -> SimState:
+        """Advance every world by one frame (``params.frame_dt``, 10 ms) under the wrench ``f_h`` (B, 6).
+
+        Worlds flagged unstable stay frozen (and keep their flag) until reset.
+        """
+        f = self._as_batch(f_h, 6, "f_h")
+        if self.nonfinite_input == "raise":
+            bad = ~torch.isfinite(f).all(dim=1)
+            if bad.any():
+                raise ValueError(f"f_h holds NaN/inf for worlds {bad.nonzero()[:, 0].tolist()[:16]}")
+        self._f_h.copy_(f)
+        wp.launch(
+            frame_kernel,
+            dim=self.num_worlds,
+            device=self.device,
+            inputs=[self._passive_shape, self._active_shape, self._active_samples, self._passive_samples,
+                    self._step_params, wp.from_torch(self._f_h, dtype=wp.spatial_vector)],
+            outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count],
+        )
+        self.time += self.params.frame_dt
+        self.world_time += self.params.frame_dt
+        return self.state()
+
+    def state(self) -> SimState:
+        """The current frame (copies: later steps do not change a returned state)."""
+        wp.launch(export_state_kernel, dim=self.num_worlds, device=self.device,
+                  inputs=[self._body_q, self._body_qd], outputs=[self._x, self._x_dot])
+        return SimState(
+            x=wp.to_torch(self._x).clone(),
+            x_dot=wp.to_torch(self._x_dot).clone(),
+            contact_wrench=wp.to_torch(self._wrench).clone(),
+            max_depth=wp.to_torch(self._depth).clone(),
+            contacts=wp.to_torch(self._count).clone(),
+            status=wp.to_torch(self._status).clone(),
+            time=self.time,
+            world_time=self.world_time.clone(),
+        )
+
+    def goal_distance(self) -> torch.Tensor:
+        """(B,) m: ``||x[:, :3]||``, the distance of A's origin to the goal."""
+        return self.state().x[:, :3].norm(dim=1)
+
+    def orientation_error(self) -> torch.Tensor:
+        """(B,) rad: rotation angle between A and O."""
+        return quat_angle(self.state().x[:, 3:])
+
+    def success(self) -> torch.Tensor:
+        """(B,) bool: within ``success_tolerance`` (default 0.5 mm) and ``success_angle`` of the goal, and stable."""
+        s = self.state()
+        return ((s.x[:, :3].norm(dim=1) <= self.params.success_tolerance)
+                & (quat_angle(s.x[:, 3:]) <= self.params.success_angle) & (s.status == 0))
+
+    def unstable(self) -> dict[int, str]:
+        """Worlds flagged unstable, with the reason: ``{world: reason}``."""
+        st = wp.to_torch(self._status).cpu()
+        return {int(i): STATUS_NAMES[int(st[i])] for i in (st != 0).nonzero()[:, 0]}
+
+    def _world_index(self, worlds) -> torch.Tensor:
+        B = self.num_worlds
+        if worlds is None:
+            return torch.arange(B, device=self.device)
+        w = torch.as_tensor(worlds, device=self.device)
+        if w.dtype == torch.bool:
+            if w.shape != (B,):
+                raise ValueError(f"a world mask must have shape ({B},), got {tuple(w.shape)}")
+            return w.nonzero()[:, 0]
+        w = w.reshape(-1).long()
+        if len(w) and (w.min() < 0 or w.max() >= B):
+            raise IndexError(f"world indices must lie in [0, {B}), got min {int(w.min())} max {int(w.max())}")
+        return w
