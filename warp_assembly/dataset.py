@@ -17,7 +17,8 @@ One file holds every demonstration ``xi`` of a task as a sequence of 100 Hz fram
     mask/q0_q1 ... q3_inf     demos by duration quartile (section 5.1.6); mask.attrs duration_quartiles_s
 
 Frame ``t`` holds the state ``x_t`` *before* the step and the wrench ``f_h_t`` applied during
-``[t, t + dt)``, so re-simulating ``f_h`` from ``x[0]`` reproduces ``x[1:]``. ``t`` is float64 because
+``[t, t + dt)``, so re-simulating ``f_h`` from ``x[0]`` reproduces ``x[1:]``; the last frame is the
+final state and its ``f_h`` is zero. ``t`` is float64 because
 float32 loses 10 ms resolution after a few hours of accumulated time.
 
 Files are written atomically (temporary file in the same folder, then ``os.replace``): a writer killed
