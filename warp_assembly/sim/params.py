@@ -29,7 +29,7 @@ class SimParams:
     k_d: float = 50.0
     ramp_depth: float = 1.0e-5
     mu: float = 0.8
-    c_stick: float = 1.0e5
+    c_stick: float = 1.0e6
     slip_velocity: float = 1.0e-6
     frame_dt: float = 0.01
     substeps: int = 2

@@ -91,27 +91,29 @@ def toy_brick(clearance: float = 2.0e-4, spacing: float = 0.0015, sim: dict | No
     """The thesis' toy assembly (Fig. 3.1/3.2/3.7): a block with a tongue into a pocket under a lip.
 
     The pocket is closed by side walls (y), a back wall with an overhanging lip (x < 0) and a low front
-    wall (x > 0). The active block's tongue must go under the lip while its rear clears the front
-    wall, which only works tilted nose-down (about y); then it rotates flat into a fit with
-    ``clearance`` (m) in x and y. Pushing straight from the typical start (behind and above the pocket,
-    as in Fig. 3.12's ``x = [35 mm, 0, 10 mm]``) jams on the front wall or on the lip.
+    wall (x > 0). The active block's tongue must go under the lip while its rear still has to clear the
+    front wall, which only works tilted nose-down (about y, between about 2.5 and 14 degrees); then it
+    rotates flat, drops into the pocket (``clearance`` m in y) and slides back until the tongue meets the
+    back wall (the goal, a hard stop). Pushing straight from the typical start (behind and above the
+    pocket, as in Fig. 3.12's ``x = [35 mm, 0, 10 mm]``) jams on the front wall or on the lip.
     """
     _check_clearance(clearance)
     c = clearance
     mm = 1e-3
     w = 30 * mm  # pocket width in y
+    slack = 2 * mm  # room in front of the body once seated, for the final drop
     passive_prims = [
-        Primitive("box", (56 * mm, 42 * mm, 8 * mm), (0.0, 0.0, -9 * mm)),  # floor, top at z = -5 mm
-        Primitive("box", (7 * mm, 42 * mm, 13 * mm), (-21.5 * mm, 0.0, 1.5 * mm)),  # back wall x in [-25, -18]
-        Primitive("box", (6 * mm + 0.5 * c, 42 * mm, 7 * mm), (-15.25 * mm - 0.25 * c, 0.0, 4.5 * mm)),  # lip, z in [1, 8]
-        Primitive("box", (56 * mm, 6 * mm, 8 * mm), (0.0, (w / 2 + 3 * mm + c / 2), -1 * mm)),  # side wall +y
-        Primitive("box", (56 * mm, 6 * mm, 8 * mm), (0.0, -(w / 2 + 3 * mm + c / 2), -1 * mm)),  # side wall -y
-        Primitive("box", (6 * mm, 42 * mm, 3 * mm), (15 * mm + c / 2, 0.0, -3.5 * mm)),  # front wall z in [-5, -2]
+        Primitive("box", (60 * mm, 42 * mm, 8 * mm), (2 * mm, 0.0, -9 * mm)),  # floor, top at z = -5 mm
+        Primitive("box", (7 * mm, 42 * mm, 13 * mm), (-21.5 * mm - c / 2, 0.0, 1.5 * mm)),  # back wall, face x = -18
+        Primitive("box", (6 * mm, 42 * mm, 7 * mm), (-15 * mm - c / 2, 0.0, 4.5 * mm)),  # lip over x in [-18, -12], z in [1, 8]
+        Primitive("box", (60 * mm, 6 * mm, 8 * mm), (2 * mm, (w / 2 + 3 * mm + c / 2), -1 * mm)),  # side wall +y
+        Primitive("box", (60 * mm, 6 * mm, 8 * mm), (2 * mm, -(w / 2 + 3 * mm + c / 2), -1 * mm)),  # side wall -y
+        Primitive("box", (6 * mm, 42 * mm, 3 * mm), (15 * mm + slack, 0.0, -3.5 * mm)),  # front wall, z in [-5, -2]
     ]
     width = w - c
     active_prims = [
-        Primitive("box", (24 * mm - c, width, 10 * mm), (0.0, 0.0, 0.0)),  # body x in [-12, 12], z in [-5, 5]
-        Primitive("box", (6 * mm, width, 4 * mm - c), (-15 * mm + 0.5 * c, 0.0, -3 * mm - 0.5 * c)),  # tongue, top z = -1
+        Primitive("box", (24 * mm, width, 10 * mm), (0.0, 0.0, 0.0)),  # body x in [-12, 12], z in [-5, 5]
+        Primitive("box", (6 * mm, width, 4 * mm), (-15 * mm, 0.0, -3 * mm)),  # tongue, top at z = -1 mm
     ]
     passive = Part.from_primitives("brick_base", passive_prims, spacing)
     active = Part.from_primitives("brick_top", active_prims, spacing)
