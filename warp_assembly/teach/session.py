@@ -130,6 +130,19 @@ class RerunViewer:
         self.rec.flush()
 
 
+def task_scene_logger(task: Any) -> Callable[[Any], None]:
+    """Logs a task's passive part in O and its active part under A, from their ``.mesh`` (trimesh)."""
+
+    def log(rec: Any) -> None:
+        import rerun as rr
+
+        for path, part, color in (("world/passive", task.passive, (150, 150, 160)), ("world/A/active", task.active, (230, 140, 40))):
+            mesh = part.mesh
+            rec.log(path, rr.Mesh3D(vertex_positions=mesh.vertices, triangle_indices=mesh.faces, albedo_factor=color), static=True)
+
+    return log
+
+
 def record_demo(
     sim: Any,
     model: TeachDeviceModel,

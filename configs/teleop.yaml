@@ -1,0 +1,31 @@
+# Teleoperated demonstrations with a teach device (thesis section 3.2.3): scripts/teleoperate.py
+task: toy_brick
+task_kwargs: {}
+device: cpu            # simulator device ("cuda:0" where there is one)
+input: keyboard        # keyboard | spacemouse (pip install 'compliant-assembly[spacemouse]')
+n_demos: 10
+dataset: data/teleop_${task}.hdf5   # relative to the directory you launch from; appended to
+seed: 0
+
+teach_device:
+  force_max: null      # [N]; null: the task's force_limit (toy brick: 34 N)
+  torque_max: null     # [N m]; null: the task's torque_limit (toy brick: 3.4 N m)
+  gain: 1.0            # the bound is reached at 1/gain of full displacement
+  deadband: 0.05       # normalised displacement ignored around the device's rest
+  axis_signs: [1, 1, 1, 1, 1, 1]
+  keyboard_step: 0.25  # displacement added per key press (keyboard input)
+
+session:
+  max_duration_s: 120.0
+  realtime: true
+  wait_for_motion: true
+  valid_fraction: 0.1
+  view_every: 2
+
+viewer:
+  spawn: true          # open the Rerun viewer
+  save_rrd: true       # also keep teleop.rrd in the run folder
+
+hydra:
+  run:
+    dir: outputs/teleoperate/${now:%Y-%m-%d_%H-%M-%S}
