@@ -23,6 +23,13 @@ SHIPPED_ROBOTS: dict[str, tuple[str, str]] = {
 }
 
 
+def _check_finite(x: torch.Tensor, name: str) -> None:
+    # One reduction first: torch.isfinite(x).all() costs ~50 ns/element on this CPU build, which would
+    # dominate the fused FD step; a sum is NaN/inf iff an element is (or on overflow, hence the recheck).
+    if not bool(torch.isfinite(x.sum())) and not bool(torch.isfinite(x).all()):
+        raise ValueError(f"{name} contains NaN or inf")
+
+
 @dataclass(frozen=True)
 class Kinematics:
     """Batched kinematic state at configurations ``q`` ``(B, n)``.
@@ -82,8 +89,7 @@ class Robot:
             raise TypeError(f"{name} must have dtype {self.dtype} (the robot's), got {q.dtype}")
         if q.device != self.device:
             raise ValueError(f"{name} is on {q.device}, the robot on {self.device}")
-        if not bool(torch.isfinite(q).all()):
-            raise ValueError(f"{name} contains NaN or inf")
+        _check_finite(q, name)
         return q
 
     def check_wrench(self, f: torch.Tensor, batch: int, name: str = "f") -> torch.Tensor:
@@ -94,8 +100,7 @@ class Robot:
             raise ValueError(f"{name} must have shape ({batch}, 6), got {tuple(f.shape)}")
         if f.dtype != self.dtype or f.device != self.device:
             raise TypeError(f"{name} must be {self.dtype} on {self.device}, got {f.dtype} on {f.device}")
-        if not bool(torch.isfinite(f).all()):
-            raise ValueError(f"{name} contains NaN or inf")
+        _check_finite(f, name)
         return f
 
     def kinematics(self, q: torch.Tensor) -> Kinematics:
