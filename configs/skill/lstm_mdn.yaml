@@ -1,0 +1,11 @@
+# The thesis' skill model (Fig. 3.15): one LSTM layer, MDN head on [h_t, c_t].
+cell: lstm             # lstm | gru | mlp (memoryless)
+head: mdn              # mdn | mse (deterministic baseline)
+k: 4                   # Gaussian kernels (section 5.1.3)
+units: null            # m; null: chosen so the model has param_budget parameters
+param_budget: 15000    # section 5.1.1
+budget_exceptions: {1: 50000, 2: 30000}   # Fig. 5.4: k = 1 and 2 needed bigger models; {} for none
+features: x,x_dot,f_h  # x | x_dot | x,x_dot | x,x_dot,f_h (section 5.1.5)
+dropout: 0.1           # on the encoding, section 5.1.3
+sigma_floor: 1.0e-3    # sigma = sigma_floor + exp(z), standardised units
+stride: 1              # recorded steps per network step

@@ -1,0 +1,34 @@
+# Train one skill model (thesis sections 3.3.3-3.3.4): scripts/train_skill.py dataset=PATH
+# Pick the architecture with skill=lstm_mdn | lstm_mse | gru_mdn | mlp_mdn (configs/skill/).
+# A killed run resumes exactly when re-launched into its folder: ... hydra.run.dir=<that folder>
+defaults:
+  - _self_
+  - skill: lstm_mdn
+
+dataset: ???           # HDF5 file written by warp_assembly.dataset.write_demos
+train_mask: train      # filter key of the training demos (q0_q1 ... q3_inf for section 5.1.6)
+valid_mask: valid      # filter key of the held-out demos of the learning curve
+seed: 0                # the one seed: weights, sampler, held-out set and dropout all derive from it
+threads: 2             # torch intra-op threads (nn.LSTM on CPU gains little beyond 2)
+device: cpu            # "cuda:0" where there is one
+resume: true           # continue from <run dir>/checkpoint.pt if it exists
+progress: true
+
+train:
+  memory: 25           # N: inputs per sample N + 1 (section 5.1.4)
+  iterations: 20000
+  batch_size: 128
+  lr: 5.0e-4
+  grad_clip: 1.0       # max global gradient norm
+  eval_interval: 250   # iterations between held-out evaluations (one curve row each)
+  checkpoint_interval: 1000
+  eval_samples: 4096   # fixed held-out subsequences for the curve
+  patience: null       # stop after this many evaluations without improving by min_delta
+  min_delta: 1.0e-3
+
+hydra:
+  run:
+    dir: outputs/train_skill/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/train_skill/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
