@@ -32,6 +32,7 @@ class SdfShape:
     prim_type: wp.array(dtype=wp.int32)
     prim_op: wp.array(dtype=wp.int32)
     prim_xform: wp.array(dtype=wp.transform)
+    prim_xform_inv: wp.array(dtype=wp.transform)
     prim_params: wp.array(dtype=wp.vec4)
     count: wp.int32
     grid: wp.array3d(dtype=wp.float32)
@@ -82,7 +83,7 @@ def sdf_grid(shape: SdfShape, p: wp.vec3) -> float:
 
 @wp.func
 def sdf_primitive(shape: SdfShape, i: int, p_part: wp.vec3) -> float:
-    p = wp.transform_point(wp.transform_inverse(shape.prim_xform[i]), p_part)
+    p = wp.transform_point(shape.prim_xform_inv[i], p_part)
     prm = shape.prim_params[i]
     kind = shape.prim_type[i]
     if kind == PRIM_BOX:
@@ -90,6 +91,88 @@ def sdf_primitive(shape: SdfShape, i: int, p_part: wp.vec3) -> float:
     if kind == PRIM_CYLINDER:
         return sdf_cylinder(p, prm[0], prm[1])
     return sdf_grid(shape, p)
+
+
+@wp.func
+def sdf_box_grad(p: wp.vec3, h: wp.vec3) -> wp.vec3:
+    q = wp.vec3(wp.abs(p[0]) - h[0], wp.abs(p[1]) - h[1], wp.abs(p[2]) - h[2])
+    s = wp.vec3(wp.sign(p[0]), wp.sign(p[1]), wp.sign(p[2]))
+    if q[0] > 0.0 or q[1] > 0.0 or q[2] > 0.0:
+        g = wp.vec3(wp.max(q[0], 0.0) * s[0], wp.max(q[1], 0.0) * s[1], wp.max(q[2], 0.0) * s[2])
+        return wp.normalize(g)
+    if q[0] >= q[1] and q[0] >= q[2]:
+        return wp.vec3(s[0], 0.0, 0.0)
+    if q[1] >= q[2]:
+        return wp.vec3(0.0, s[1], 0.0)
+    return wp.vec3(0.0, 0.0, s[2])
+
+
+@wp.func
+def sdf_cylinder_grad(p: wp.vec3, radius: float, half_height: float) -> wp.vec3:
+    rho = wp.sqrt(p[0] * p[0] + p[1] * p[1])
+    radial = wp.vec3(1.0, 0.0, 0.0)
+    if rho > 1.0e-12:
+        radial = wp.vec3(p[0] / rho, p[1] / rho, 0.0)
+    dr = rho - radius
+    dz = wp.abs(p[2]) - half_height
+    axial = wp.vec3(0.0, 0.0, wp.sign(p[2]))
+    if dr > 0.0 and dz > 0.0:
+        return wp.normalize(radial * dr + axial * dz)
+    if dr > dz:
+        return radial
+    return axial
+
+
+@wp.func
+def sdf_primitive_grad(shape: SdfShape, i: int, p_part: wp.vec3, eps: float) -> wp.vec3:
+    """Outward unit gradient of primitive ``i`` at ``p_part``, in the part frame."""
+    X = shape.prim_xform[i]
+    p = wp.transform_point(shape.prim_xform_inv[i], p_part)
+    prm = shape.prim_params[i]
+    kind = shape.prim_type[i]
+    g = wp.vec3(0.0, 0.0, 1.0)
+    if kind == PRIM_BOX:
+        g = sdf_box_grad(p, wp.vec3(prm[0], prm[1], prm[2]))
+    elif kind == PRIM_CYLINDER:
+        g = sdf_cylinder_grad(p, prm[0], prm[1])
+    else:
+        ex = wp.vec3(eps, 0.0, 0.0)
+        ey = wp.vec3(0.0, eps, 0.0)
+        ez = wp.vec3(0.0, 0.0, eps)
+        g = wp.vec3(
+            sdf_grid(shape, p + ex) - sdf_grid(shape, p - ex),
+            sdf_grid(shape, p + ey) - sdf_grid(shape, p - ey),
+            sdf_grid(shape, p + ez) - sdf_grid(shape, p - ez),
+        )
+        if wp.length(g) < 1.0e-12:
+            g = wp.vec3(0.0, 0.0, 1.0)
+        g = wp.normalize(g)
+    return wp.transform_vector(X, g)
+
+
+@wp.func
+def sdf_eval_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec4:
+    """Signed distance and outward unit normal at ``p`` in one pass: ``(nx, ny, nz, d)``.
+
+    The normal is the gradient of the primitive that decides the CSG value (flipped for a cut),
+    exact for boxes and cylinders, central differences on grids.
+    """
+    d = SDF_FAR
+    owner = int(0)
+    for i in range(shape.count):
+        di = sdf_primitive(shape, i, p)
+        if shape.prim_op[i] == OP_UNION:
+            if di < d:
+                d = di
+                owner = i
+        else:
+            if -di > d:
+                d = -di
+                owner = i
+    n = sdf_primitive_grad(shape, owner, p, eps)
+    if shape.prim_op[owner] == OP_SUBTRACT:
+        n = -n
+    return wp.vec4(n[0], n[1], n[2], d)
 
 
 @wp.func

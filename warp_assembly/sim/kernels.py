@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from warp_assembly.geometry.sdf import SdfShape, sdf_eval, sdf_normal
+from warp_assembly.geometry.sdf import SdfShape, sdf_eval, sdf_eval_normal
 from warp_assembly.sim.contact import (
     block_bottom_right,
     block_top_right,
@@ -81,8 +81,9 @@ def frame_kernel(
     contact_wrench: wp.array(dtype=wp.spatial_vector),
     max_depth: wp.array(dtype=wp.float32),
     contact_count: wp.array(dtype=wp.int32),
+    world_offset: wp.int32,
 ):
-    tid = wp.tid()
+    tid = wp.tid() + world_offset
     if status[tid] != STATUS_OK:
         return
     fh = f_h[tid]
@@ -125,10 +126,10 @@ def frame_kernel(
                     for i in range(active_samples.start[c], active_samples.start[c + 1]):
                         r = R * active_samples.points[i]
                         x = p + r
-                        phi = sdf_eval(passive, x)
-                        if phi < 0.0:
-                            d = -phi
-                            n = sdf_normal(passive, x, prm.normal_eps)
+                        dn = sdf_eval_normal(passive, x, prm.normal_eps)
+                        if dn[3] < 0.0:
+                            d = -dn[3]
+                            n = wp.vec3(dn[0], dn[1], dn[2])
                             K = contact_stiffness(d, n, v + wp.cross(w, r), h, prm.k_p, prm.k_d, prm.ramp_depth,
                                                   prm.mu, prm.c_stick, prm.slip_velocity)
                             fk = n * (prm.k_p * d)
@@ -146,10 +147,10 @@ def frame_kernel(
                     for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
                         e = passive_samples.points[i]
                         ea = wp.quat_rotate_inv(q, e - p)
-                        phi = sdf_eval(active, ea)
-                        if phi < 0.0:
-                            d = -phi
-                            n = -wp.quat_rotate(q, sdf_normal(active, ea, prm.normal_eps))
+                        dn = sdf_eval_normal(active, ea, prm.normal_eps)
+                        if dn[3] < 0.0:
+                            d = -dn[3]
+                            n = -wp.quat_rotate(q, wp.vec3(dn[0], dn[1], dn[2]))
                             r = e - p
                             K = contact_stiffness(d, n, v + wp.cross(w, r), h, prm.k_p, prm.k_d, prm.ramp_depth,
                                                   prm.mu, prm.c_stick, prm.slip_velocity)

@@ -7,6 +7,8 @@ in O, ``f_h`` (B, 6) wrench ``[f, tau]`` in A_o (applied at A's origin with O's 
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,10 +93,13 @@ class AssemblySim:
         cluster_cell: edge (m) of the broad-phase cells; default 4 sample spacings.
         nonfinite_input: ``"raise"`` (default) rejects a non-finite ``f_h`` with an error naming the worlds;
             ``"flag"`` marks those worlds ``nonfinite_input`` and leaves the others running.
+        threads: CPU only: the batch is split into this many contiguous chunks launched from a thread
+            pool (Warp's CPU backend runs one kernel launch on one thread; ctypes releases the GIL, so
+            chunks run in parallel). Default: the number of usable cores. Ignored on CUDA.
     """
 
     def __init__(self, task: AssemblyTask, num_worlds: int, params: SimParams | None = None, device: str = "cpu",
-                 cluster_cell: float | None = None, nonfinite_input: str = "raise"):
+                 cluster_cell: float | None = None, nonfinite_input: str = "raise", threads: int | None = None):
         if int(num_worlds) < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         if nonfinite_input not in ("raise", "flag"):
@@ -125,6 +130,13 @@ class AssemblySim:
         self._f_h = torch.zeros(B, 6, dtype=torch.float32, device=d)
         self.time = 0.0
         self.world_time = torch.zeros(B, dtype=torch.float64, device=d)
+        if self.device != "cpu":
+            threads = 1
+        elif threads is None:
+            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        bounds = np.linspace(0, B, min(max(int(threads), 1), B) + 1).astype(int)
+        self._chunks = [(int(a), int(b - a)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        self._pool = ThreadPoolExecutor(len(self._chunks)) if len(self._chunks) > 1 else None
         self.reset(torch.tensor([[0, 0, 0, 1, 0, 0, 0]], dtype=torch.float32).expand(B, 7))
 
     # ------------------------------------------------------------------ boundary checks
@@ -184,14 +196,23 @@ class AssemblySim:
             if bad.any():
                 raise ValueError(f"f_h holds NaN/inf for worlds {bad.nonzero()[:, 0].tolist()[:16]}")
         self._f_h.copy_(f)
-        wp.launch(
-            frame_kernel,
-            dim=self.num_worlds,
-            device=self.device,
-            inputs=[self._passive_shape, self._active_shape, self._active_samples, self._passive_samples,
-                    self._step_params, wp.from_torch(self._f_h, dtype=wp.spatial_vector)],
-            outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count],
-        )
+        f_wp = wp.from_torch(self._f_h, dtype=wp.spatial_vector)
+
+        def launch(chunk):
+            offset, n = chunk
+            wp.launch(
+                frame_kernel,
+                dim=n,
+                device=self.device,
+                inputs=[self._passive_shape, self._active_shape, self._active_samples, self._passive_samples,
+                        self._step_params, f_wp],
+                outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count, offset],
+            )
+
+        if self._pool is None:
+            launch(self._chunks[0])
+        else:
+            list(self._pool.map(launch, self._chunks))
         self.time += self.params.frame_dt
         self.world_time += self.params.frame_dt
         return self.state()

@@ -1,0 +1,15 @@
+import os
+
+os.environ.setdefault("WARP_CACHE_PATH", os.path.join(os.path.expanduser("~"), ".cache", "warp"))
+
+import pytest  # noqa: E402
+import warp as wp  # noqa: E402
+
+wp.config.quiet = True
+wp.init()
+
+
+@pytest.fixture(scope="session")
+def device() -> str:
+    """Tests run on CPU here; set ASSEMBLY_TEST_DEVICE=cuda:0 to run the same suite on a GPU."""
+    return os.environ.get("ASSEMBLY_TEST_DEVICE", "cpu")
