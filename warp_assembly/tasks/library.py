@@ -133,21 +133,23 @@ def satellite_cube(clearance: float = 4.0e-3, spacing: float = 0.02, sim: dict |
 
     The rack: blocks left (+y), right (-y), below (-z), above (+z) and behind (-x) the slot, each with a
     4 mm thick round interface plate (r = 100 mm) on its face towards the slot; the inserted cube carries
-    plates on its own faces. ``clearance`` (m) is the final gap between facing plates.
+    plates on its own faces. ``clearance`` (m) is the final lateral gap between facing plates; the goal is
+    seated against the back block's plate.
     """
     _check_clearance(clearance)
     L = 0.4
     t = 0.004
     rp = 0.1
-    half = L / 2 + t + t + clearance  # neighbour face distance from the slot centre
+    # neighbour face distance from the slot centre: lateral clearance, the back block is the seat (goal)
+    half = {1: L / 2 + 2 * t + clearance, 2: L / 2 + 2 * t + clearance, 0: L / 2 + 2 * t}
     passive_prims = []
     for axis, sign in [(1, 1), (1, -1), (2, -1), (2, 1), (0, -1)]:
         pos = [0.0, 0.0, 0.0]
-        pos[axis] = sign * (half + L / 2)
+        pos[axis] = sign * (half[axis] + L / 2)
         passive_prims.append(Primitive("box", (L, L, L), tuple(pos)))
     for axis, sign in [(1, 1), (1, -1), (2, -1), (2, 1), (0, -1)]:
         pos = [0.0, 0.0, 0.0]
-        pos[axis] = sign * (half - t / 2)
+        pos[axis] = sign * (half[axis] - t / 2)
         passive_prims.append(Primitive("cylinder", (rp, t), tuple(pos), _axis_quat(axis)))
     active_prims = [Primitive("box", (L, L, L))]
     for axis, sign in [(1, 1), (1, -1), (2, -1), (2, 1), (0, -1)]:
