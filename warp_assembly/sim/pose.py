@@ -38,6 +38,14 @@ def quat_angle(q: torch.Tensor) -> torch.Tensor:
     return 2.0 * torch.atan2(q[..., 1:].norm(dim=-1), q[..., 0].abs())
 
 
+def quat_rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Rotate (..., 3) vectors by (..., 4) scalar-first unit quaternions."""
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * torch.cross(u, v, dim=-1)
+    return v + w * t + torch.cross(u, t, dim=-1)
+
+
 def rotate_np(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate (..., 3) vectors by (..., 4) scalar-first quaternions (numpy, broadcasting)."""
     w = q[..., :1]

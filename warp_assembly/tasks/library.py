@@ -7,6 +7,7 @@ Each builder returns an ``AssemblyTask`` whose parts are already in the frames o
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -176,7 +177,7 @@ def mesh_pair(passive_mesh: str, active_mesh: str, goal_pose=(0, 0, 0, 1, 0, 0, 
               sim: dict | None = None, start: dict | None = None) -> AssemblyTask:
     """Any two CAD meshes (STL/OBJ/PLY): ``goal_pose`` is the pose ``[x, y, z, qw, qx, qy, qz]`` of the active
     mesh's frame in the passive mesh's frame when assembled; ``grasp_point`` (3,) m in the active mesh's
-    frame is A's origin (the centre of mass of section 3.2.3)."""
+    frame is A's origin (the centre of mass of section 3.2.3). ``assets:NAME`` names a shipped mesh."""
     goal = np.asarray(goal_pose, dtype=np.float64)
     if goal.shape != (7,) or not np.isclose(np.linalg.norm(goal[3:]), 1.0, atol=1e-6):
         raise ValueError(f"goal_pose must be [x, y, z, qw, qx, qy, qz] with a unit quaternion, got {goal_pose}")
@@ -186,6 +187,7 @@ def mesh_pair(passive_mesh: str, active_mesh: str, goal_pose=(0, 0, 0, 1, 0, 0, 
     T_grasp[:3, 3] = np.asarray(grasp_point, dtype=np.float64) * scale
     T_O_passive = np.linalg.inv(T_goal @ T_grasp)  # passive mesh frame expressed in O
     T_A_active = np.linalg.inv(T_grasp)
+    passive_mesh, active_mesh = asset_path(passive_mesh), asset_path(active_mesh)
     passive = Part.from_mesh_file("passive", passive_mesh, spacing, grid_resolution, scale)
     active = Part.from_mesh_file("active", active_mesh, spacing, grid_resolution, scale)
     passive = _transformed(passive, T_O_passive)
@@ -197,6 +199,13 @@ def mesh_pair(passive_mesh: str, active_mesh: str, goal_pose=(0, 0, 0, 1, 0, 0, 
         sampler = replace(sampler, **start)
     return AssemblyTask(name="mesh_pair", passive=passive, active=active, sim_params=SimParams(**(sim or {})),
                         start=sampler, info={"passive_mesh": passive_mesh, "active_mesh": active_mesh})
+
+
+def asset_path(path: str) -> str:
+    """Resolve ``assets:NAME`` to the mesh shipped in ``warp_assembly/assets``; other paths pass through."""
+    if path.startswith("assets:"):
+        return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets", path[len("assets:"):])
+    return path
 
 
 def _transformed(part: Part, T: np.ndarray) -> Part:

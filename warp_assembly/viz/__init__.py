@@ -1,0 +1,1 @@
+"""Rerun recordings of batches of assembly worlds."""
