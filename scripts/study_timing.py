@@ -1,0 +1,30 @@
+"""Thesis Fig. 5.14: execution time per mapping, batch 1 and batched.
+
+    python scripts/study_timing.py                          # full size, all three robots
+    python scripts/study_timing.py --config-name study_timing_smoke   # small and fast
+Writes results.json, CSVs and PNGs into the Hydra run folder (outputs/study_timing/<time>/).
+"""
+
+import json
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+
+@hydra.main(config_path="../configs", config_name="study_timing", version_base=None)
+def main(cfg: DictConfig) -> None:
+    import warp as wp
+
+    from fdcc_batched.studies.common import make_config
+    from fdcc_batched.studies.timing import TimingConfig, run
+
+    wp.config.quiet = True
+    out_dir = HydraConfig.get().runtime.output_dir
+    results = run(make_config(TimingConfig, OmegaConf.to_container(cfg, resolve=True)), out_dir)
+    print(json.dumps(results, indent=1)[:4000])
+    print(f"results in {out_dir}")
+
+
+if __name__ == "__main__":
+    main()
