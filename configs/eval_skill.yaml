@@ -1,0 +1,30 @@
+# Closed-loop evaluation of a trained skill (thesis section 5.1.2): scripts/eval_skill.py CHECKPOINT
+# The last stdout line is one JSON object {"task", "rollouts", "success_rate", "median_time_s", "wall_s", ...}.
+defaults:
+  - task: toy_brick
+  - _self_
+
+checkpoint: ???        # checkpoint.pt from scripts/train_skill.py (a positional path is rewritten to this)
+train_first: false     # sweeps: train into this run folder first (needs the train_skill keys, configs/sweep/)
+seed: 0                # the one seed: held-out starts and the policy's sampling derive from it
+threads: 2
+device: cpu            # "cuda:0" where there is one
+progress: true
+
+eval:
+  starts: mixed        # mixed: held-out sampler starts | fixed: the thesis' fixed start of Fig. 5.3
+  rollouts: 1000
+  batch: 1000          # worlds simulated at once (the policy's num_worlds)
+  time_limits: [12.0, 20.0]   # s; success rate and median time are quoted for the longest
+  mode: sample         # sample | mean | low_noise (section 3.3.5)
+  hold: null           # frames between skill predictions; null: the checkpoint's stride (100 Hz data)
+  strength: 1.0
+  noise_scale: 0.5
+  record_worlds: 16    # rollouts written to rollouts.rrd
+
+hydra:
+  run:
+    dir: outputs/eval_skill/${task.name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/eval_skill/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
