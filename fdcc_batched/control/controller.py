@@ -1,0 +1,184 @@
+"""Forward Dynamics Compliance Control, Algorithm 1 of the thesis, batched over robots.
+
+One :meth:`FDCC.step` is one control cycle for ``B`` robots of the same kind: from the targets
+``x^d, x_dot^d, f^d`` and the measurements ``q, q_dot, f`` it returns the joint command ``q, q_dot`` for the
+robots' inner position loops. Every internal iteration evaluates FK, the axis-angle pose error, the net
+force ``f_n = f^d - f + K dx + D dx_dot`` (eq. 4.1), the PD law ``f_c = K_P f_n + K_D f_n_dot`` (eq. 4.8)
+and the virtual forward dynamics ``q_ddot = H^-1 J^T f_c`` (eq. 4.3), then integrates over the fixed
+virtual ``dt`` (Tables 4.2 / 4.3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ..mappings import make_mapping
+from ..robot import Robot
+from ..virtual_model import VirtualModel
+from .chain import ChainModel
+from .config import ControllerConfig
+from .frames import controlled_frame, wrench_to_base
+from .pose import pose_error, pose_from_matrix
+from .solve import spd_solve
+from .validate import Status, check_shapes, input_status
+
+
+@dataclass(frozen=True)
+class ControllerState:
+    """Controller memory between cycles.
+
+    Attributes:
+        q: ``(B, n)`` last commanded joint positions (rad) — the virtual model's state.
+        q_dot: ``(B, n)`` last commanded joint velocities (rad per virtual second).
+        f_n: ``(B, 6)`` last net force (for ``f_n_dot`` of eq. 4.8).
+        status: ``(B,)`` int8 :class:`~fdcc_batched.control.validate.Status` of the last cycle.
+    """
+
+    q: torch.Tensor
+    q_dot: torch.Tensor
+    f_n: torch.Tensor
+    status: torch.Tensor
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """Result of one control cycle: the command, diagnostics, and the next state.
+
+    Attributes:
+        q: ``(B, n)`` commanded joint positions (rad).
+        q_dot: ``(B, n)`` commanded joint velocities (rad/s of virtual time).
+        x: ``(B, 7)`` pose of the controlled frame at the cycle's start configuration.
+        f_n: ``(B, 6)`` net force of the last internal iteration (N, N m).
+        status: ``(B,)`` int8 input status; non-OK robots repeat their previous command with zero velocity.
+        state: the :class:`ControllerState` for the next cycle.
+    """
+
+    q: torch.Tensor
+    q_dot: torch.Tensor
+    x: torch.Tensor
+    f_n: torch.Tensor
+    status: torch.Tensor
+    state: ControllerState
+
+
+class FDCC:
+    """Batched FDCC (or, with ``mapping != "fd"``, an admittance controller through JI/DLS/SDLS/JT).
+
+    Args:
+        robot: the robots' kinematics (dtype and device are used throughout).
+        config: the controller parameters.
+        fused: use the fused Warp kinematics kernel (float64 robots); ``None`` = whenever possible.
+    """
+
+    def __init__(self, robot: Robot, config: ControllerConfig, fused: bool | None = None):
+        self.robot = robot
+        self.config = config
+        kw = dict(dtype=robot.dtype, device=robot.device)
+        self.chain = ChainModel(robot, VirtualModel(config.gamma), fused=fused)
+        params = {"fd": dict(gamma=config.gamma), "dls": dict(alpha=config.dls_alpha),
+                  "sdls": dict(gamma_max=config.sdls_gamma_max)}.get(config.mapping, {})
+        self.mapping = make_mapping(config.mapping, **params)
+        self._K = torch.tensor(config.K, **kw)
+        self._D = torch.tensor(config.D, **kw)
+        self._K_P = torch.tensor(config.K_P, **kw)
+        self._K_D = torch.tensor(config.K_D, **kw)
+        self._T_E_C = None if config.T_E_C is None else torch.tensor(config.T_E_C, **kw)
+        self._T_E_S = None if config.T_E_S is None else torch.tensor(config.T_E_S, **kw)
+        m = config.joint_limit_margin
+        self._lo = robot.lower + m
+        self._hi = robot.upper - m
+        if bool((self._lo > self._hi).any()):
+            raise ValueError(f"joint_limit_margin {m} rad leaves no room inside the limits of {robot.name}")
+
+    def initial_state(self, q: torch.Tensor) -> ControllerState:
+        """State at rest at the joint positions ``q`` ``(B, n)``."""
+        q = self.robot.check_q(q)
+        B = q.shape[0]
+        return ControllerState(q=q.clone(), q_dot=torch.zeros_like(q),
+                               f_n=torch.zeros(B, 6, dtype=q.dtype, device=q.device),
+                               status=torch.zeros(B, dtype=torch.int8, device=q.device))
+
+    def pose(self, q: torch.Tensor) -> torch.Tensor:
+        """Pose ``(B, 7)`` of the controlled frame at ``q`` ``(B, n)``."""
+        T, J, _ = self.chain(q)
+        return pose_from_matrix(controlled_frame(T, J, self._T_E_C)[0])
+
+    def step(self, state: ControllerState, x_d: torch.Tensor, x_dot_d: torch.Tensor, f_d: torch.Tensor,
+             q: torch.Tensor, q_dot: torch.Tensor, f: torch.Tensor) -> StepOutput:
+        """One control cycle of Algorithm 1 for all robots.
+
+        Args:
+            state: from :meth:`initial_state` or the previous step.
+            x_d: ``(B, 7)`` target pose of the controlled frame C (base frame), ``[p, qw, qx, qy, qz]``.
+            x_dot_d: ``(B, 6)`` target twist ``[v, omega]`` of C (m/s, rad/s), base frame.
+            f_d: ``(B, 6)`` target wrench the end effector should exert, base axes about C (N, N m).
+            q / q_dot: ``(B, n)`` measured joint positions (rad) and velocities (rad/s).
+            f: ``(B, 6)`` measured sensor wrench, the wrench the end effector exerts on its surroundings,
+                in the sensor frame S about its origin.
+
+        Returns:
+            :class:`StepOutput`; robots with bad inputs (NaN/inf, non-unit quaternion, ``q`` out of range,
+            wrench beyond the configured maximum) get a non-zero status and hold their last command.
+        """
+        cfg = self.config
+        B, n = state.q.shape
+        check_shapes(B, n, self.robot.dtype, self.robot.device, x_d=x_d, x_dot_d=x_dot_d, f_d=f_d, q=q,
+                     q_dot=q_dot, f=f)
+        status = input_status(x_d, x_dot_d, f_d, q, q_dot, f, self.robot.lower, self.robot.upper,
+                              cfg.q_tolerance, cfg.max_force, cfg.max_torque)
+        ok = (status == Status.OK)[:, None]
+        # bad rows compute on harmless stand-ins (their result is discarded) so NaN never enters the batch
+        unit = torch.zeros_like(x_d)
+        unit[:, 3] = 1.0
+        x_d = torch.where(ok, x_d, unit)
+        x_dot_d, f_d, f = (torch.where(ok, t, torch.zeros_like(t)) for t in (x_dot_d, f_d, f))
+        if cfg.feedback == "measured":
+            qi = torch.where(ok, q, state.q)
+            qdi = torch.where(ok, q_dot, torch.zeros_like(q_dot))
+        else:
+            qi, qdi = state.q, state.q_dot
+        if cfg.integration == "instantaneous":
+            qdi = torch.zeros_like(qdi)
+        qi = torch.minimum(torch.maximum(qi, self._lo), self._hi)
+        f_prev = state.f_n
+        x0 = None
+        for _ in range(cfg.iterations):
+            qi, qdi, f_n, x = self._iterate(qi, qdi, x_d, x_dot_d, f_d, f, f_prev)
+            x0 = x if x0 is None else x0
+            f_prev = f_n
+        q_out = torch.where(ok, qi, state.q)
+        qd_out = torch.where(ok, qdi, torch.zeros_like(qdi))
+        f_n_out = torch.where(ok, f_prev, state.f_n)
+        new_state = ControllerState(q=q_out, q_dot=qd_out, f_n=f_n_out, status=status)
+        return StepOutput(q=q_out, q_dot=qd_out, x=x0, f_n=f_n_out, status=status, state=new_state)
+
+    def _iterate(self, q, q_dot, x_d, x_dot_d, f_d, f_S, f_n_prev):
+        """One internal iteration (Algorithm 1, steps 2-13) from ``q``, ``q_dot`` ``(B, n)``."""
+        cfg = self.config
+        T_E, J_E, H = self.chain(q)
+        T, J = controlled_frame(T_E, J_E, self._T_E_C)
+        if cfg.net_force == "force":
+            f_n = f_d - wrench_to_base(f_S, T_E, self._T_E_S, T[:, :3, 3])
+            f_n = f_n - self._D * (J @ q_dot[..., None])[..., 0]
+        else:
+            f_n = self._K * pose_error(x_d, T)
+            if cfg.net_force == "full":
+                x_dot = (J @ q_dot[..., None])[..., 0]
+                f_n = f_n + f_d - wrench_to_base(f_S, T_E, self._T_E_S, T[:, :3, 3]) + self._D * (x_dot_d - x_dot)
+        f_c = self._K_P * f_n + self._K_D * (f_n - f_n_prev) / cfg.dt
+        if cfg.mapping == "fd" and q.dtype == torch.float64:
+            q_ddot = spd_solve(H, (J.transpose(-1, -2) @ f_c[..., None])[..., 0])  # eq. 4.3
+        else:
+            q_ddot = self.mapping.joint_acceleration(J, f_c, H)
+        if cfg.nullspace_damping > 0 and q.shape[1] > 6:
+            # (I - J^+ J) q_dot removes only the self-motion that the accumulating scheme never damps
+            proj = q_dot - (torch.linalg.pinv(J) @ (J @ q_dot[..., None]))[..., 0]
+            q_ddot = q_ddot - cfg.nullspace_damping * proj
+        q_dot = (q_dot if cfg.integration == "accumulating" else torch.zeros_like(q_dot)) + q_ddot * cfg.dt
+        q_new = q + q_dot * cfg.dt
+        q_lim = torch.minimum(torch.maximum(q_new, self._lo), self._hi)
+        # at a limit the velocity into it is dropped; the tangential joints keep theirs
+        q_dot = torch.where(q_lim != q_new, torch.zeros_like(q_dot), q_dot)
+        return q_lim, q_dot, f_n, pose_from_matrix(T)
