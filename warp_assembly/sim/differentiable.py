@@ -40,7 +40,7 @@ from warp_assembly.sim.contact import (
     integrate_pose,
     solve_blocks,
 )
-from warp_assembly.sim.kernels import Samples, StepParams, export_state_kernel, import_state_kernel
+from warp_assembly.sim.kernels import Samples, StepParams, import_state_kernel
 from warp_assembly.sim.params import SimParams
 from warp_assembly.sim.simulator import make_samples, step_params
 from warp_assembly.tasks.base import AssemblyTask
@@ -227,6 +227,32 @@ def solve_integrate_kernel(
 
 
 @wp.kernel
+def record_frame_kernel(
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    frame: int,
+    x: wp.array3d(dtype=float),
+    x_dot: wp.array3d(dtype=float),
+):
+    """``x[frame] = [p, qw, qx, qy, qz]``, ``x_dot[frame] = [v, omega]``: ``export_state_kernel``'s conversion,
+    repeated here because that module is compiled without adjoints."""
+    tid = wp.tid()
+    X = body_q[tid]
+    p = wp.transform_get_translation(X)
+    q = wp.transform_get_rotation(X)
+    x[frame, tid, 0] = p[0]
+    x[frame, tid, 1] = p[1]
+    x[frame, tid, 2] = p[2]
+    x[frame, tid, 3] = q[3]
+    x[frame, tid, 4] = q[0]
+    x[frame, tid, 5] = q[1]
+    x[frame, tid, 6] = q[2]
+    qd = body_qd[tid]
+    for i in range(6):
+        x_dot[frame, tid, i] = qd[i]
+
+
+@wp.kernel
 def trajectory_loss_kernel(
     x: wp.array3d(dtype=float),
     x_ref: wp.array3d(dtype=float),
@@ -237,10 +263,11 @@ def trajectory_loss_kernel(
     t, b = wp.tid()
     e = wp.vec3(x[t + 1, b, 0] - x_ref[t + 1, b, 0], x[t + 1, b, 1] - x_ref[t + 1, b, 1],
                 x[t + 1, b, 2] - x_ref[t + 1, b, 2])
-    c = float(0.0)
-    for i in range(3, 7):
-        c += x[t + 1, b, i] * x_ref[t + 1, b, i]
-    wp.atomic_add(loss, 0, scale * (wp.dot(e, e) + rot_weight * (1.0 - c * c)))
+    q = wp.vec4(x[t + 1, b, 3], x[t + 1, b, 4], x[t + 1, b, 5], x[t + 1, b, 6])
+    q_ref = wp.vec4(x_ref[t + 1, b, 3], x_ref[t + 1, b, 4], x_ref[t + 1, b, 5], x_ref[t + 1, b, 6])
+    # q and -q are the same rotation: the nearer sign counts
+    rot = wp.min(wp.length_sq(q - q_ref), wp.length_sq(q + q_ref))
+    wp.atomic_add(loss, 0, scale * (wp.dot(e, e) + rot_weight * rot))
 
 
 @dataclass
@@ -364,7 +391,7 @@ class DiffSim:
         blocks = None
         tape = wp.Tape() if rg else None
         with tape if rg else contextlib.nullcontext():
-            wp.launch(export_state_kernel, dim=B, device=d, inputs=[body_q, body_qd], outputs=[x[0], x_dot[0]])
+            wp.launch(record_frame_kernel, dim=B, device=d, inputs=[body_q, body_qd, 0], outputs=[x, x_dot])
             for t in range(T):
                 for _ in range(self.params.substeps):
                     if rg or blocks is None:  # the tape needs every substep's system kept for its replay
@@ -384,8 +411,7 @@ class DiffSim:
                     wp.launch(solve_integrate_kernel, dim=B, device=d,
                               inputs=[self._step_params, *blocks, body_q], outputs=[q_next, qd_next])
                     body_q, body_qd = q_next, qd_next
-                wp.launch(export_state_kernel, dim=B, device=d, inputs=[body_q, body_qd],
-                          outputs=[x[t + 1], x_dot[t + 1]])
+                wp.launch(record_frame_kernel, dim=B, device=d, inputs=[body_q, body_qd, t + 1], outputs=[x, x_dot])
         return DiffTrajectory(x=x, x_dot=x_dot, f_h=f, contact=contact, contacts=contacts), tape
 
     def _wrench_array(self, f_h, B: int, requires_grad: bool) -> wp.array:
@@ -420,7 +446,7 @@ def rollout_differentiable(task: AssemblyTask, params: SimParams | None, start_p
 
 
 def trajectory_loss(x: wp.array, x_ref, tape: wp.Tape | None = None, rot_weight: float = 0.0) -> wp.array:
-    """Mean squared pose error of frames 1..T: ``mean_t,b ||p - p_ref||^2 + rot_weight (1 - <q, q_ref>^2)``.
+    """Mean squared pose error of frames 1..T: ``mean_t,b ||p - p_ref||^2 + rot_weight min||q -+ q_ref||^2``.
 
     x: (T+1, B, 7) Warp array (a ``DiffTrajectory.x``); x_ref: the same shape (torch, numpy or Warp);
     rot_weight [m^2]: weight of the sign-invariant orientation error. Returns a 1-element array [m^2];
