@@ -36,7 +36,8 @@ from skill_model.io import atomic_write_text
 from warp_assembly.tasks.library import make_task
 from warp_assembly.viz.rerun_log import record_batch
 
-VALUE_FLAGS = {"--config-name", "-cn", "--config-path", "-cp", "--config-dir", "-cd", "--info", "-i"}
+VALUE_FLAGS = {"--config-name", "-cn", "--config-path", "-cp", "--config-dir", "-cd", "--cfg", "-c", "--package", "-p",
+               "--experimental-rerun", "--info", "-i"}
 
 
 def rewrite_positional(argv: list[str]) -> list[str]:
