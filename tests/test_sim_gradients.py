@@ -46,6 +46,13 @@ def contact_with(task, device, **values) -> ContactParams:
     return ContactParams.from_sim_params(replace(task.sim_params, **values), device, requires_grad=False)
 
 
+def contact_fd(dsim, task, device, starts, f, c, name: str, value: float, eps: float) -> float:
+    """Central difference of ``sum(c * x_T)`` in the contact parameter ``name`` around ``value``."""
+    j = [weighted_final(dsim.rollout(starts, f, contact_with(task, device, **{name: value + s * eps}),
+                                     requires_grad=False)[0], c) for s in (1.0, -1.0)]
+    return (j[0] - j[1]) / (2 * eps)
+
+
 def rel_err(a: float, b: float) -> float:
     return abs(a - b) / abs(b)
 
@@ -143,14 +150,30 @@ def test_free_motion_gradient_wrt_d_lin(task, dsim, device):
     backprop_final(traj, tape, c)
     g = traj.contact.grads()
     d = task.sim_params.d_lin
-    eps = 20.0
-    fd = (weighted_final(dsim.rollout(starts, f, contact_with(task, device, d_lin=d + eps), requires_grad=False)[0], c)
-          - weighted_final(dsim.rollout(starts, f, contact_with(task, device, d_lin=d - eps), requires_grad=False)[0], c)
-          ) / (2 * eps)  # fmt: skip
+    fd = contact_fd(dsim, task, device, starts, f, c, "d_lin", d, 20.0)
     analytic = -float((c[0, :3] * f[0, 0, :3]).sum()) * T * task.sim_params.frame_dt / d**2
     assert rel_err(g["d_lin"], fd) < 0.01
     assert rel_err(g["d_lin"], analytic) < 0.01
     assert g["mu"] == 0.0 and g["k_p"] == 0.0  # no contact in free space
+
+
+@pytest.mark.xfail(strict=True, reason="integrate_pose has no adjoint at omega = 0 (dq = identity branch)")
+def test_orientation_gradient_at_zero_angular_velocity(dsim, device):
+    starts = torch.tensor([[0.0, 0.0, 0.08, 1.0, 0.0, 0.0, 0.0]])
+    f = torch.zeros(10, 1, 6)
+    f[:, 0, 0] = 5.0
+    c = torch.zeros(1, 7)
+    c[0, 4] = 1.0  # qx at T
+    traj, tape = dsim.rollout(starts, f)
+    backprop_final(traj, tape, c)
+    eps = 1e-3
+    fp, fm = f.clone(), f.clone()
+    fp[0, 0, 3] += eps
+    fm[0, 0, 3] -= eps
+    fd = (weighted_final(dsim.rollout(starts, fp, requires_grad=False)[0], c)
+          - weighted_final(dsim.rollout(starts, fm, requires_grad=False)[0], c)) / (2 * eps)
+    assert fd > 5e-4
+    assert rel_err(wp.to_torch(traj.f_h.grad)[0, 0, 3].item(), fd) < 0.01
 
 
 def test_sliding_contact_gradient_wrt_mu(task, dsim, device):
@@ -164,10 +187,7 @@ def test_sliding_contact_gradient_wrt_mu(task, dsim, device):
     assert (wp.to_torch(traj.contacts)[5:] > 0).all()
     backprop_final(traj, tape, c)
     g = contact.grads()["mu"]
-    eps = 0.01
-    fd = (weighted_final(dsim.rollout(starts, f, contact_with(task, device, mu=mu + eps), requires_grad=False)[0], c)
-          - weighted_final(dsim.rollout(starts, f, contact_with(task, device, mu=mu - eps), requires_grad=False)[0], c)
-          ) / (2 * eps)  # fmt: skip
+    fd = contact_fd(dsim, task, device, starts, f, c, "mu", mu, 0.01)
     assert abs(g) > 1e-4  # friction moves the pegs by millimetres per unit mu
     assert rel_err(g, fd) < 0.03
 
