@@ -1,0 +1,154 @@
+"""skill_model.evaluation (closed-loop rollouts), scripts/eval_skill.py and a sweep smoke run with plot_sweep."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from skill_model.evaluation import THESIS_FIXED_STARTS, evaluate, fixed_start, heldout_starts
+from warp_assembly import dataset
+from warp_assembly.tasks.library import make_task
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+class ConstantPush:
+    """A trivial policy: a constant force along z per world (N), ignoring the state."""
+
+    def __init__(self, forces):
+        self.forces = torch.tensor(forces, dtype=torch.float32)
+        self.num_worlds = len(forces)
+        self.resets = 0
+
+    def reset(self, mask=None):
+        self.resets += 1
+
+    def act(self, x, x_dot, f_h_prev):
+        assert x.shape == (self.num_worlds, 7) and x_dot.shape == (self.num_worlds, 6)
+        f = torch.zeros(self.num_worlds, 6)
+        f[:, 2] = self.forces
+        return f
+
+
+@pytest.fixture(scope="module")
+def peg():
+    return make_task("peg_in_hole")
+
+
+def test_push_down_succeeds_push_up_fails_with_both_limits(peg):
+    starts = fixed_start(peg).expand(3, 7)  # aligned, 22 mm above the goal
+    down = evaluate(ConstantPush([-60.0, -60.0]), peg, starts, (0.5, 1.0), record_worlds=2)
+    # 22 mm at the free-flight speed f / d_lin = 30 mm/s: about 0.73 s, so 1 s suffices and 0.5 s does not
+    assert down.rollouts == 3 and down.final_distance[1.0].shape == (3,)
+    assert np.all((down.time_to_success > 0.6) & (down.time_to_success < 0.85))
+    assert down.success(1.0).all() and not down.success(0.5).any()
+    assert np.all(down.final_distance[1.0] <= 5e-4) and np.all(down.final_distance[0.5] > 5e-3)
+    assert not down.unstable.any()
+    # the result is frozen at success: the curve ends at the distance recorded at the success frame
+    np.testing.assert_allclose(down.distance_curve[-1], down.final_distance[1.0])
+    assert down.distance_curve.shape == (11, 3) and down.trajectory.shape == (101, 2, 7)
+    np.testing.assert_allclose(down.trajectory[0], starts[:2].numpy(), atol=1e-6)
+    # the padded last batch (one real start) gives what the full batch gave
+    np.testing.assert_allclose(down.time_to_success, down.time_to_success[0])
+    s = down.summary(1.0)
+    assert s["success_rate"] == 1.0 and s["unstable"] == 0 and s["final_distance_mm"]["max"] <= 0.5
+    assert len(down.rows()) == 3 and down.rows()[0]["success_1s"] is True
+
+    up = evaluate(ConstantPush([60.0]), peg, starts[:1], 1.0)
+    assert not up.success(1.0).any() and np.isinf(up.time_to_success).all()
+    assert up.final_distance[1.0][0] > 0.022 + 0.02  # moved away from the goal
+    assert up.summary(1.0)["median_time_s"] is None
+
+
+def test_unstable_worlds_are_failures_reported_separately(peg):
+    starts = fixed_start(peg).expand(2, 7)
+    r = evaluate(ConstantPush([-1.0e4, -60.0]), peg, starts, 1.0)
+    assert r.unstable.tolist() == [True, False]
+    assert r.success(1.0).tolist() == [False, True]
+    assert r.status[0] != 0 and r.status[1] == 0
+    assert r.summary(1.0)["unstable"] == 1 and r.rows()[0]["status"] != "ok"
+
+
+def test_bad_inputs_raise(peg):
+    policy = ConstantPush([0.0])
+    with pytest.raises(ValueError, match=r"\(n, 7\)"):
+        evaluate(policy, peg, torch.zeros(2, 6), 1.0)
+    with pytest.raises(ValueError, match="time limits"):
+        evaluate(policy, peg, fixed_start(peg)[None], 0.0)
+    r = evaluate(policy, peg, fixed_start(peg)[None], 0.1)
+    with pytest.raises(KeyError, match="evaluated limits"):
+        r.success(20.0)
+
+
+def test_starts():
+    toy = make_task("toy_brick")
+    assert fixed_start(toy).tolist() == pytest.approx(list(THESIS_FIXED_STARTS["toy_brick"]))
+    a, b = heldout_starts(toy, 16, seed=0), heldout_starts(toy, 16, seed=0)
+    assert a.shape == (16, 7) and torch.equal(a, b)
+    assert toy.start_is_free(a.numpy()).all()
+    # distinct from a training sampler seeded with the same seed, and from another evaluation seed
+    train = toy.sample_start_poses(16, torch.Generator().manual_seed(0))
+    assert not torch.allclose(a, train) and not torch.allclose(a, heldout_starts(toy, 16, seed=1))
+
+
+def test_rewrite_positional():
+    from scripts.eval_skill import rewrite_positional
+
+    out = rewrite_positional(["eval_skill.py", "--config-name", "sweep/k", "ck.pt", "eval.rollouts=3", "-m"])
+    assert out[:3] == ["eval_skill.py", "--config-name", "sweep/k"] and out[4:] == ["eval.rollouts=3", "-m"]
+    assert out[3] == f"checkpoint={Path('ck.pt').resolve()}"
+
+
+def _tiny_dataset(path):
+    from skill_model.synthetic import synthetic_demos
+
+    demos = [dataset.Demo(x=d.x, x_dot=d.x_dot, f_h=d.f_h, t=d.t,
+                          meta={"task": "toy_brick", "start_pose": d.x[0], "seed": i, "success": True})
+             for i, d in enumerate(synthetic_demos(8, seed=0, min_steps=60, max_steps=90))]
+    dataset.write_demos(path, demos, dataset.make_env_args("toy_brick", {}), valid_fraction=0.25, seed=0)
+
+
+def _run(args, timeout=240):
+    proc = subprocess.run([sys.executable, *map(str, args)], capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_eval_skill_script_on_a_tiny_checkpoint(tmp_path):
+    data = tmp_path / "tiny.hdf5"
+    _tiny_dataset(data)
+    _run([ROOT / "scripts" / "train_skill.py", f"dataset={data}", f"hydra.run.dir={tmp_path / 'train'}", "progress=false",
+          "threads=1", "train.batch_size=16", "train.eval_interval=5", "train.eval_samples=32", "train.memory=4",
+          "train.iterations=5", "skill.param_budget=3000"])
+    out = _run([ROOT / "scripts" / "eval_skill.py", tmp_path / "train" / "checkpoint.pt", f"hydra.run.dir={tmp_path / 'eval'}",
+                "eval.rollouts=5", "eval.batch=3", "eval.time_limits=[0.2,0.3]", "eval.record_worlds=2", "threads=1",
+                "progress=false"])
+    assert {"task", "rollouts", "success_rate", "median_time_s", "wall_s"} <= set(out)
+    assert out["task"] == "toy_brick" and out["rollouts"] == 5 and 0.0 <= out["success_rate"] <= 1.0
+    assert json.loads((tmp_path / "eval" / "results.json").read_text()) == out
+    with open(tmp_path / "eval" / "rollouts.csv") as fh:
+        assert len(list(csv.DictReader(fh))) == 5
+    for key in ("boxplot_png", "distance_png", "rrd"):
+        assert Path(out[key]).stat().st_size > 0
+
+
+def test_baselines_sweep_smoke_and_plot(tmp_path):
+    data = tmp_path / "tiny.hdf5"
+    _tiny_dataset(data)
+    sweep = tmp_path / "sweep"
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "eval_skill.py"), "--config-name", "sweep/baselines_smoke",
+                           f"dataset={data}", f"hydra.sweep.dir={sweep}"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = _run([ROOT / "scripts" / "plot_sweep.py", sweep])
+    assert out["jobs"] == 4 and set(out["success_rate"]) == {f"skill={s}" for s in ("lstm_mdn", "lstm_mse", "mlp_mdn", "gru_mdn")}
+    with open(sweep / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["label"] for r in rows] == [f"skill={s}" for s in ("lstm_mdn", "lstm_mse", "mlp_mdn", "gru_mdn")]
+    assert rows[2]["memory"] == "0" and all(int(r["iterations"]) == 10 and int(r["rollouts"]) == 3 for r in rows)
+    assert (sweep / "sweep.png").stat().st_size > 0
