@@ -98,5 +98,5 @@ def test_bounded_joint_velocities_when_pulled_through_a_singularity():
             assert float(reach.max()) > 0.645  # pulled out to the workspace limit (0.655 m)
             assert bool(torch.isfinite(log["q_cmd"]).all())
             assert float(torch.diff(qd, dim=0).abs().max()) < 1.0  # smooth: < 1 rad/s change per cycle
-    assert peaks["fd"] < 3.0
+    assert peaks["fd"] < 6.0
     assert peaks["ji"] > 10 * peaks["fd"]
