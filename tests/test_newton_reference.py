@@ -33,3 +33,23 @@ def test_explicit_damping_at_real_mass_is_reported_unstable():
 def test_bad_arguments_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         newton_peg_in_hole(2, 5, **kwargs)
+
+
+def test_wall_contact_friction_slows_the_insertion():
+    # Pressed onto a wall with 1 N, friction (mu = 0.8) must take speed off the free slide f / d.
+    frames = 10
+    r = newton_peg_in_hole(2, frames, solver="xpbd", mass_scale=300.0, lateral_force=1.0)
+    free = START_INSIDE + PUSH / D_LIN * (20 + 3 * frames) * FRAME_DT
+    assert r["stable"] is True
+    assert START_INSIDE < r["final_depth_m"] < free - 2.0e-4
+
+
+def test_mujoco_without_backend_raises_a_clear_error():
+    pytest.importorskip("newton")
+    try:
+        import mujoco_warp  # noqa: F401
+        pytest.skip("mujoco_warp is installed")
+    except ImportError:
+        pass
+    with pytest.raises(RuntimeError, match="mujoco"):
+        newton_peg_in_hole(2, 2, solver="mujoco")

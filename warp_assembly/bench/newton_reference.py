@@ -15,6 +15,8 @@ import numpy as np
 import warp as wp
 
 SOLVERS = ("xpbd", "semi_implicit", "featherstone", "mujoco")
+# Fastest Newton configuration measured stable with every world in contact (see newton_peg_in_hole).
+REFERENCE = {"solver": "semi_implicit", "mass_scale": 1000.0, "lateral_force": 1.0}
 
 PEG_HALF = (0.004, 0.004, 0.015)  # 8 x 8 x 30 mm peg [m]
 HOLE_WIDTH = 0.008 + 1.0e-4  # 0.1 mm total clearance [m]
@@ -101,13 +103,19 @@ def newton_peg_in_hole(num_worlds: int, frames: int, substeps: int = 2, solver: 
     translation. Then ``CollisionPipeline.collide`` and one solver step. Frames are 10 ms with
     ``substeps`` substeps; 20 warm-up frames, then ``frames`` frames timed three times (median).
 
-    Measured on the 2-core CPU machine (B = 2-256, 0.1 mm clearance, 2 substeps):
-    - ``xpbd`` (SolverXPBD, 5 iterations): ... (see the report in the commit message / module tests).
-    - ``semi_implicit``: ...
-    - ``featherstone``: ...
-    - ``mujoco``: not installed (neither ``mujoco`` nor ``mujoco_warp``).
-    Explicit damping is only stable while ``d_lin * dt / m < 2``, i.e. ``m > 5 kg`` at 5 ms substeps:
-    the real 0.1 kg mass explodes on every Newton solver, hence ``mass_scale``.
+    Measured on the shared 2-core CPU machine (0.1 mm clearance, 2 substeps, 20 timed frames; "in contact"
+    = ``lateral_force`` 1 N pressing the peg onto a wall; B = 2 for stability, then B = 256 / 1024):
+    - ``xpbd`` (SolverXPBD, 5 iterations): diverges at mass_scale 1, 10, 40 (``d_lin dt / m`` > 2);
+      free sliding is stable at 100, but in contact at 100 the peg tilts and is ejected from the hole;
+      stable in contact from 300: 9.2k / 12.4k env-frames/s.
+    - ``semi_implicit`` (SolverSemiImplicit, penalty contact ``ke`` 2e5, ``kd`` 50, ``kf`` 1e4): in contact
+      NaN at mass_scale 100 and 300, stable at 1000: 19.5k / 24.6k env-frames/s (fastest stable).
+    - ``featherstone`` (SolverFeatherstone, same penalty contact): NaN at 100 and 300, stable at 1000:
+      17.5k / 15.6k env-frames/s.
+    - ``mujoco``: not measurable here, neither ``mujoco`` nor ``mujoco_warp`` is installed.
+    ``REFERENCE`` holds the fastest configuration that stayed stable in contact. Explicit damping is only
+    stable while ``d_lin * dt / m < 2``, i.e. ``m > 5 kg`` at 5 ms substeps, so the real 0.1 kg mass
+    diverges on every Newton solver, hence ``mass_scale``.
 
     Args:
         num_worlds: B, number of worlds (> 0).
