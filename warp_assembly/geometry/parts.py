@@ -157,6 +157,8 @@ class Part:
             s.prim_op = wp.array([_OPS[p.op] for p in self.primitives], dtype=wp.int32, device=device)
             s.prim_xform = wp.array(xf, dtype=wp.transform, device=device)
             s.prim_xform_inv = wp.array([wp.transform_inverse(x) for x in xf], dtype=wp.transform, device=device)
+            s.prim_aligned = wp.array([int(np.allclose(p.quat, (1.0, 0.0, 0.0, 0.0))) for p in self.primitives],
+                                      dtype=wp.int32, device=device)
             s.prim_params = wp.array(params, dtype=wp.vec4, device=device)
             s.count = len(self.primitives)
             s.grid = wp.zeros((2, 2, 2), dtype=wp.float32, device=device)
@@ -167,6 +169,7 @@ class Part:
             s.prim_op = wp.array([0], dtype=wp.int32, device=device)
             s.prim_xform = wp.array([wp.transform_identity()], dtype=wp.transform, device=device)
             s.prim_xform_inv = wp.array([wp.transform_identity()], dtype=wp.transform, device=device)
+            s.prim_aligned = wp.array([1], dtype=wp.int32, device=device)
             s.prim_params = wp.zeros(1, dtype=wp.vec4, device=device)
             s.count = 1
             origin, grid = self._mesh_grid(device)

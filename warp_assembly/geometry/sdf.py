@@ -33,6 +33,7 @@ class SdfShape:
     prim_op: wp.array(dtype=wp.int32)
     prim_xform: wp.array(dtype=wp.transform)
     prim_xform_inv: wp.array(dtype=wp.transform)
+    prim_aligned: wp.array(dtype=wp.int32)
     prim_params: wp.array(dtype=wp.vec4)
     count: wp.int32
     grid: wp.array3d(dtype=wp.float32)
@@ -82,8 +83,17 @@ def sdf_grid(shape: SdfShape, p: wp.vec3) -> float:
 
 
 @wp.func
+def to_primitive(shape: SdfShape, i: int, p_part: wp.vec3) -> wp.vec3:
+    """``p_part`` in primitive ``i``'s frame; axis-aligned primitives (most parts) skip the rotation."""
+    Xi = shape.prim_xform_inv[i]
+    if shape.prim_aligned[i] != 0:
+        return p_part + wp.transform_get_translation(Xi)
+    return wp.transform_point(Xi, p_part)
+
+
+@wp.func
 def sdf_primitive(shape: SdfShape, i: int, p_part: wp.vec3) -> float:
-    p = wp.transform_point(shape.prim_xform_inv[i], p_part)
+    p = to_primitive(shape, i, p_part)
     prm = shape.prim_params[i]
     kind = shape.prim_type[i]
     if kind == PRIM_BOX:
@@ -127,7 +137,7 @@ def sdf_cylinder_grad(p: wp.vec3, radius: float, half_height: float) -> wp.vec3:
 def sdf_primitive_grad(shape: SdfShape, i: int, p_part: wp.vec3, eps: float) -> wp.vec3:
     """Outward unit gradient of primitive ``i`` at ``p_part``, in the part frame."""
     X = shape.prim_xform[i]
-    p = wp.transform_point(shape.prim_xform_inv[i], p_part)
+    p = to_primitive(shape, i, p_part)
     prm = shape.prim_params[i]
     kind = shape.prim_type[i]
     g = wp.vec3(0.0, 0.0, 1.0)
@@ -147,16 +157,16 @@ def sdf_primitive_grad(shape: SdfShape, i: int, p_part: wp.vec3, eps: float) -> 
         if wp.length(g) < 1.0e-12:
             g = wp.vec3(0.0, 0.0, 1.0)
         g = wp.normalize(g)
+    if shape.prim_aligned[i] != 0:
+        return g
     return wp.transform_vector(X, g)
 
 
 @wp.func
-def sdf_eval_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec4:
-    """Signed distance and outward unit normal at ``p`` in one pass: ``(nx, ny, nz, d)``.
-
-    The normal is the gradient of the primitive that decides the CSG value (flipped for a cut),
-    exact for boxes and cylinders, central differences on grids.
-    """
+def sdf_contact_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec3:
+    """Outward unit normal at ``p``: the gradient of the primitive that decides the CSG value (flipped
+    for a cut); exact for boxes and cylinders, central differences on grids. Only evaluated for
+    penetrating samples, so the cheap ``sdf_eval`` does the culling."""
     d = SDF_FAR
     owner = int(0)
     for i in range(shape.count):
@@ -172,7 +182,14 @@ def sdf_eval_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec4:
     n = sdf_primitive_grad(shape, owner, p, eps)
     if shape.prim_op[owner] == OP_SUBTRACT:
         n = -n
-    return wp.vec4(n[0], n[1], n[2], d)
+    return n
+
+
+@wp.func
+def sdf_eval_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec4:
+    """Signed distance and outward unit normal at ``p``: ``(nx, ny, nz, d)``."""
+    n = sdf_contact_normal(shape, p, eps)
+    return wp.vec4(n[0], n[1], n[2], sdf_eval(shape, p))
 
 
 @wp.func
@@ -186,23 +203,6 @@ def sdf_eval(shape: SdfShape, p: wp.vec3) -> float:
         else:
             d = wp.max(d, -di)
     return d
-
-
-@wp.func
-def sdf_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec3:
-    """Outward unit normal by central differences (robust across CSG seams and grid cells)."""
-    ex = wp.vec3(eps, 0.0, 0.0)
-    ey = wp.vec3(0.0, eps, 0.0)
-    ez = wp.vec3(0.0, 0.0, eps)
-    g = wp.vec3(
-        sdf_eval(shape, p + ex) - sdf_eval(shape, p - ex),
-        sdf_eval(shape, p + ey) - sdf_eval(shape, p - ey),
-        sdf_eval(shape, p + ez) - sdf_eval(shape, p - ez),
-    )
-    n = wp.length(g)
-    if n < 1.0e-12:
-        return wp.vec3(0.0, 0.0, 1.0)
-    return g / n
 
 
 @wp.kernel

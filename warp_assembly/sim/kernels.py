@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from warp_assembly.geometry.sdf import SdfShape, sdf_eval, sdf_eval_normal
+from warp_assembly.geometry.sdf import SdfShape, sdf_contact_normal, sdf_eval
 from warp_assembly.sim.contact import (
     block_bottom_right,
     block_top_right,
@@ -18,6 +18,9 @@ from warp_assembly.sim.contact import (
     integrate_pose,
     solve_blocks,
 )
+
+# the fused kernel is never differentiated (see differentiable.py); skipping adjoints keeps it lean
+wp.set_module_options({"enable_backward": False})
 
 STATUS_OK = wp.constant(0)
 STATUS_NONFINITE_INPUT = wp.constant(1)
@@ -126,10 +129,10 @@ def frame_kernel(
                     for i in range(active_samples.start[c], active_samples.start[c + 1]):
                         r = R * active_samples.points[i]
                         x = p + r
-                        dn = sdf_eval_normal(passive, x, prm.normal_eps)
-                        if dn[3] < 0.0:
-                            d = -dn[3]
-                            n = wp.vec3(dn[0], dn[1], dn[2])
+                        phi = sdf_eval(passive, x)
+                        if phi < 0.0:
+                            d = -phi
+                            n = sdf_contact_normal(passive, x, prm.normal_eps)
                             K = contact_stiffness(d, n, v + wp.cross(w, r), h, prm.k_p, prm.k_d, prm.ramp_depth,
                                                   prm.mu, prm.c_stick, prm.slip_velocity)
                             fk = n * (prm.k_p * d)
@@ -141,16 +144,17 @@ def frame_kernel(
                             deepest = wp.max(deepest, d)
                             touching += 1
             # passive edge samples against the active solid (normal: into the active part's outside, negated)
+            Rt = wp.transpose(R)
             for c in range(passive_samples.clusters):
-                ca = wp.quat_rotate_inv(q, passive_samples.center[c] - p)
+                ca = Rt * (passive_samples.center[c] - p)
                 if sdf_eval(active, ca) < passive_samples.radius[c]:
                     for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
                         e = passive_samples.points[i]
-                        ea = wp.quat_rotate_inv(q, e - p)
-                        dn = sdf_eval_normal(active, ea, prm.normal_eps)
-                        if dn[3] < 0.0:
-                            d = -dn[3]
-                            n = -wp.quat_rotate(q, wp.vec3(dn[0], dn[1], dn[2]))
+                        ea = Rt * (e - p)
+                        phi = sdf_eval(active, ea)
+                        if phi < 0.0:
+                            d = -phi
+                            n = -(R * sdf_contact_normal(active, ea, prm.normal_eps))
                             r = e - p
                             K = contact_stiffness(d, n, v + wp.cross(w, r), h, prm.k_p, prm.k_d, prm.ramp_depth,
                                                   prm.mu, prm.c_stick, prm.slip_velocity)
