@@ -76,9 +76,9 @@ def main() -> None:
     ours = next(r for r in rows if r["task"] == "peg_in_hole" and r["worlds"] == B) if "peg_in_hole" in a.tasks else rows[-1]
     newton = None
     try:
-        from warp_assembly.bench.newton_reference import newton_peg_in_hole
+        from warp_assembly.bench.newton_reference import REFERENCE, newton_peg_in_hole
 
-        newton = newton_peg_in_hole(num_worlds=B, frames=a.newton_frames)
+        newton = newton_peg_in_hole(num_worlds=B, frames=a.newton_frames, **REFERENCE)
         print(f"newton {newton.get('solver')} B={B}: {newton['env_frames_per_s']:.0f} env-frames/s "
               f"(stable={newton.get('stable')}, mass x{newton.get('mass_scale')})", flush=True)
     except Exception as exc:  # the reference is reported as missing, never faked
