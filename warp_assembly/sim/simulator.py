@@ -90,7 +90,8 @@ class AssemblySim:
         num_worlds: B.
         params: overrides ``task.sim_params`` when given.
         device: Warp/torch device, e.g. ``"cpu"`` or ``"cuda:0"``.
-        cluster_cell: edge (m) of the broad-phase cells; default 4 sample spacings.
+        cluster_cell: edge (m) of the broad-phase cells; default 1/6 of the active part's largest extent
+            (measured fastest on peg-in-hole: fewer, larger clusters beat tighter culling).
         nonfinite_input: ``"raise"`` (default) rejects a non-finite ``f_h`` with an error naming the worlds;
             ``"flag"`` marks those worlds ``nonfinite_input`` and leaves the others running.
         threads: CPU only: the batch is split into this many contiguous chunks launched from a thread
@@ -111,7 +112,7 @@ class AssemblySim:
         self.nonfinite_input = nonfinite_input
         B = self.num_worlds
         span = float(np.max(task.active.mesh.extents))
-        cell = cluster_cell if cluster_cell is not None else max(span / 8.0, 1e-4)
+        cell = cluster_cell if cluster_cell is not None else max(span / 6.0, 1e-4)
         active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
         self._passive_shape = task.passive.sdf_shape(self.device)
         self._active_shape = task.active.sdf_shape(self.device)
