@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 
-from warp_assembly.tasks.base import AssemblyTask
+if TYPE_CHECKING:  # warp_assembly.tasks.base imported first closes an import cycle through warp_assembly.sim
+    from warp_assembly.tasks.base import AssemblyTask
 
 INF = float("inf")
 
