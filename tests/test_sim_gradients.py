@@ -176,20 +176,27 @@ def test_orientation_gradient_at_zero_angular_velocity(dsim, device):
     assert rel_err(wp.to_torch(traj.f_h.grad)[0, 0, 3].item(), fd) < 0.01
 
 
-def test_sliding_contact_gradient_wrt_mu(task, dsim, device):
-    """Pegs slide over the plate's top face (Coulomb sliding, away from stick/slip switching)."""
-    T = 50
-    starts, f = sliding_case(task, 2, T, torch.Generator().manual_seed(1))
+@pytest.mark.parametrize("lift_off, tolerance", [(False, 0.03), (True, 0.1)])
+def test_sliding_contact_gradient_wrt_mu(task, dsim, device, lift_off, tolerance):
+    """Pegs slide over the plate's top face (Coulomb sliding, away from stick/slip switching); with
+    ``lift_off`` they are then pulled up until the broad phase culls them, so the backward pass must use
+    each substep's own contact flags (leaving contact is itself a kink: hence the looser tolerance)."""
+    starts, f = sliding_case(task, 2, 50, torch.Generator().manual_seed(1))
+    if lift_off:
+        f = torch.cat([f, torch.tensor([0.0, 0.0, 40.0, 0.0, 0.0, 0.0]).expand(30, 2, 6)]).contiguous()
     c = torch.randn(2, 7, generator=torch.Generator().manual_seed(2))
     mu = 0.5
     contact = ContactParams.from_sim_params(replace(task.sim_params, mu=mu), device, requires_grad=True)
     traj, tape = dsim.rollout(starts, f, contact)
-    assert (wp.to_torch(traj.contacts)[5:] > 0).all()
+    contacts = wp.to_torch(traj.contacts).cpu()
+    assert (contacts[5:50] > 0).all()
+    if lift_off:
+        assert (contacts[55:] == 0).all()
     backprop_final(traj, tape, c)
     g = contact.grads()["mu"]
     fd = contact_fd(dsim, task, device, starts, f, c, "mu", mu, 0.01)
     assert abs(g) > 1e-4  # friction moves the pegs by millimetres per unit mu
-    assert rel_err(g, fd) < 0.03
+    assert rel_err(g, fd) < tolerance
 
 
 def test_loss_is_zero_on_its_own_trajectory_and_its_gradient_points_to_the_truth(task, dsim, device):

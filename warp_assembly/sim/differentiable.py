@@ -386,7 +386,7 @@ class DiffSim:
         x = wp.zeros((T + 1, B, 7), dtype=wp.float32, device=d, requires_grad=rg)
         x_dot = wp.zeros((T + 1, B, 6), dtype=wp.float32, device=d, requires_grad=rg)
         contacts = wp.zeros((T, B), dtype=wp.int32, device=d)
-        near = wp.zeros((B, self._clusters), dtype=wp.int32, device=d)
+        near = None
         shapes = [self._passive_shape, self._active_shape, self._active_samples, self._passive_samples]
         blocks = None
         tape = wp.Tape() if rg else None
@@ -394,9 +394,10 @@ class DiffSim:
             wp.launch(record_frame_kernel, dim=B, device=d, inputs=[body_q, body_qd, 0], outputs=[x, x_dot])
             for t in range(T):
                 for _ in range(self.params.substeps):
-                    if rg or blocks is None:  # the tape needs every substep's system kept for its replay
+                    if rg or blocks is None:  # the tape's replay reads every substep's system and cull flags
                         blocks = [wp.zeros(B, dtype=dt, device=d, requires_grad=rg)
                                   for dt in (wp.mat33, wp.mat33, wp.mat33, wp.vec3, wp.vec3)]
+                        near = wp.zeros((B, self._clusters), dtype=wp.int32, device=d)
                     wp.launch(base_system_kernel, dim=B, device=d,
                               inputs=[self._step_params, contact.d_lin, f, t, body_q, body_qd], outputs=blocks)
                     # integer flags carry no gradient: keep the cull off the tape
