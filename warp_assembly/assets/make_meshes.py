@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from warp_assembly.geometry.parts import Primitive, _csg
+from warp_assembly.geometry.parts import Primitive, csg
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -16,12 +16,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 def keyed_pair(clearance: float = 3e-4):
     """(hub, shaft) trimesh meshes in m, each in its own frame; assembled when the frames coincide."""
     mm = 1e-3
-    hub = _csg([
+    hub = csg([
         Primitive("cylinder", (12 * mm, 16 * mm), (0, 0, -8 * mm)),
         Primitive("cylinder", (5 * mm + clearance / 2, 14 * mm), (0, 0, -5 * mm), op="subtract"),
         Primitive("box", (3 * mm + clearance, 4 * mm, 14 * mm), (0, 5 * mm, -5 * mm), op="subtract"),
     ])
-    shaft = _csg([
+    shaft = csg([
         Primitive("cylinder", (5 * mm, 30 * mm), (0, 0, 3 * mm)),
         Primitive("box", (3 * mm, 2.5 * mm, 12 * mm), (0, 5.5 * mm, -6 * mm)),
     ])

@@ -56,7 +56,8 @@ class Primitive:
         return m
 
 
-def _csg(primitives: list[Primitive]) -> trimesh.Trimesh:
+def csg(primitives: list[Primitive]) -> trimesh.Trimesh:
+    """Exact CSG mesh of primitives applied in order (manifold3d): the visual mesh of a part."""
     if not primitives or primitives[0].op != "union":
         raise ValueError("a part's first primitive must be a union (the solid that others cut into)")
     solid = primitives[0].mesh()
@@ -84,11 +85,12 @@ class Part:
     surface_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     edge_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     grid_resolution: float = 0.0
+    _shapes: dict = field(default_factory=dict, repr=False)  # SdfShape per device, built once
 
     @staticmethod
     def from_primitives(name: str, primitives: list[Primitive], spacing: float) -> "Part":
         """Build a part from primitives; ``spacing`` (m) is the contact sample spacing."""
-        part = Part(name=name, mesh=_csg(list(primitives)), primitives=list(primitives))
+        part = Part(name=name, mesh=csg(list(primitives)), primitives=list(primitives))
         part._sample(spacing)
         return part
 
@@ -140,7 +142,13 @@ class Part:
 
     # ------------------------------------------------------------------ device data
     def sdf_shape(self, device: str) -> SdfShape:
-        """The part's solid as a Warp ``SdfShape`` on ``device``."""
+        """The part's solid as a Warp ``SdfShape`` on ``device`` (built once per device)."""
+        key = str(wp.get_device(device))
+        if key not in self._shapes:
+            self._shapes[key] = self._build_shape(key)
+        return self._shapes[key]
+
+    def _build_shape(self, device: str) -> SdfShape:
         s = SdfShape()
         if self.primitives:
             xf = [
@@ -192,7 +200,7 @@ class Part:
         grid = wp.zeros(tuple(int(v) for v in n), dtype=wp.float32, device=device)
         max_dist = float(np.linalg.norm(hi - lo))
         wp.launch(mesh_sdf_grid_kernel, dim=grid.shape, inputs=[mesh.id, wp.vec3(*lo), h, max_dist, grid], device=device)
-        self._keep_mesh = mesh  # the grid was filled; keep the BVH alive for the lifetime of the part
+        wp.synchronize_device(device)  # the BVH (``mesh``) must outlive the launch
         return lo, grid
 
     def sdf(self, points: np.ndarray, device: str = "cpu") -> np.ndarray:
