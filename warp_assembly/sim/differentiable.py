@@ -334,7 +334,7 @@ class DiffSim:
         self.device = str(wp.get_device(device))
         # same default cell as AssemblySim, so the samples (and the float sums) come in the same order
         span = float(np.max(task.active.mesh.extents))
-        cell = cluster_cell if cluster_cell is not None else max(span / 8.0, 1e-4)
+        cell = cluster_cell if cluster_cell is not None else max(span / 6.0, 1e-4)
         active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
         self._passive_shape = task.passive.sdf_shape(self.device)
         self._active_shape = task.active.sdf_shape(self.device)
