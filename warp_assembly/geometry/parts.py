@@ -9,6 +9,7 @@ sphere for the kernels' broad phase.
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import dataclass, field
 
@@ -122,7 +123,14 @@ class Part:
             raise ValueError(f"sample spacing must be > 0 m, got {spacing}")
         rng = np.random.default_rng(0)  # geometry is part of the task, not of the run's seed
         count = int(np.ceil(self.mesh.area / spacing**2 * 1.3))
-        pts, _ = trimesh.sample.sample_surface_even(self.mesh, count, radius=0.8 * spacing, seed=rng)
+        # Poisson-disc rejection always returns fewer than `count` points; trimesh warns about it
+        log = logging.getLogger("trimesh")
+        level = log.level
+        log.setLevel(logging.ERROR)
+        try:
+            pts, _ = trimesh.sample.sample_surface_even(self.mesh, count, radius=0.8 * spacing, seed=rng)
+        finally:
+            log.setLevel(level)
         self.surface_points = np.asarray(pts, dtype=np.float64)
         self.edge_points = _sample_sharp_edges(self.mesh, 0.5 * spacing)
         if self.primitives:  # snap faceted-cylinder samples onto the analytic surface
