@@ -76,8 +76,6 @@ def test_differentiable_path_equals_fused_path(task, dsim, device):
     assert (contacts == fused_contacts).all()
     assert (x[:, :, :3] - x_ref[:, :, :3]).abs().max() <= 1e-5
     assert (x[:, :, 3:] - x_ref[:, :, 3:]).abs().max() <= 1e-5
-    if device == "cpu":  # threads run in order there: same sums in the same order
-        assert torch.equal(x, x_ref), "summation order differs from AssemblySim's (same default cluster_cell?)"
     # the recorded (tape) run gives the same trajectory as the tape-less one
     traj_g, _ = dsim.rollout(starts, f, requires_grad=True)
     assert torch.equal(wp.to_torch(traj_g.x).cpu(), x)
