@@ -70,9 +70,11 @@ class FDCC:
         robot: the robots' kinematics (dtype and device are used throughout).
         config: the controller parameters.
         fused: use the fused Warp kinematics kernel (float64 robots); ``None`` = whenever possible.
+        gains: per-robot overrides of ``K``, ``D``, ``K_P``, ``K_D``, each ``(B, 6)`` (gain sweeps in one batch).
     """
 
-    def __init__(self, robot: Robot, config: ControllerConfig, fused: bool | None = None):
+    def __init__(self, robot: Robot, config: ControllerConfig, fused: bool | None = None,
+                 gains: dict[str, torch.Tensor] | None = None):
         self.robot = robot
         self.config = config
         kw = dict(dtype=robot.dtype, device=robot.device)
@@ -84,6 +86,14 @@ class FDCC:
         self._D = torch.tensor(config.D, **kw)
         self._K_P = torch.tensor(config.K_P, **kw)
         self._K_D = torch.tensor(config.K_D, **kw)
+        for name, value in (gains or {}).items():
+            if name not in ("K", "D", "K_P", "K_D"):
+                raise ValueError(f"gains may override K, D, K_P, K_D; got {name!r}")
+            ok = isinstance(value, torch.Tensor) and value.ndim == 2 and value.shape[1] == 6
+            if not ok or value.dtype != robot.dtype or not bool(torch.isfinite(value).all()) or bool((value < 0).any()):
+                raise ValueError(f"gains[{name!r}] must be a finite non-negative (B, 6) {robot.dtype} tensor, got "
+                                 f"{getattr(value, 'shape', type(value))}")
+            setattr(self, f"_{name}", value.to(robot.device))
         self._T_E_C = None if config.T_E_C is None else torch.tensor(config.T_E_C, **kw)
         self._T_E_S = None if config.T_E_S is None else torch.tensor(config.T_E_S, **kw)
         m = config.joint_limit_margin

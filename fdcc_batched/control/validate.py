@@ -34,7 +34,9 @@ def input_status(x_d, x_dot_d, f_d, q, q_dot, f, lower, upper, q_tolerance: floa
                  max_torque: float) -> torch.Tensor:
     """Status ``(B,)`` int8 of each robot's inputs (shapes as in :meth:`FDCC.step`); the first failing check wins."""
     rows = torch.cat([x_d, x_dot_d, f_d, q, q_dot, f], dim=-1)
-    nonfinite = ~torch.isfinite(rows).all(-1)
+    # a row sum is NaN/inf iff an entry is (or on overflow, which the range checks reject anyway); this
+    # checks B numbers instead of B x 38, and torch.isfinite is slow per element on CPU
+    nonfinite = ~torch.isfinite(rows.sum(-1))
     quat_bad = ((x_d[:, 3:].norm(dim=-1) - 1.0).abs() > 1e-3)
     q_bad = ((q < lower - q_tolerance) | (q > upper + q_tolerance)).any(-1)
     wr_bad = torch.zeros_like(nonfinite)
