@@ -157,7 +157,6 @@ def test_free_motion_gradient_wrt_d_lin(task, dsim, device):
     assert g["mu"] == 0.0 and g["k_p"] == 0.0  # no contact in free space
 
 
-@pytest.mark.xfail(strict=True, reason="integrate_pose has no adjoint at omega = 0 (dq = identity branch)")
 def test_orientation_gradient_at_zero_angular_velocity(dsim, device):
     starts = torch.tensor([[0.0, 0.0, 0.08, 1.0, 0.0, 0.0, 0.0]])
     f = torch.zeros(10, 1, 6)

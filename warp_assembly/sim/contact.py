@@ -74,7 +74,9 @@ def solve_blocks(P: wp.mat33, Q: wp.mat33, R: wp.mat33, b1: wp.vec3, b2: wp.vec3
 def integrate_pose(p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, h: float) -> wp.transform:
     """Advance a pose by the world-frame twist ``(v, w)`` over ``h`` seconds (exact rotation)."""
     angle = wp.length(w) * h
-    dq = wp.quat_identity()
-    if angle > 1.0e-12:
-        dq = wp.quat_from_axis_angle(w / wp.length(w), angle)
+    # sin(angle/2)/|w| by its series near zero: no branch to identity, so the adjoint stays alive at w = 0
+    s = h * 0.5 * (1.0 - angle * angle / 24.0)
+    if angle > 1.0e-4:
+        s = wp.sin(0.5 * angle) / wp.length(w)
+    dq = wp.quat(w[0] * s, w[1] * s, w[2] * s, wp.cos(0.5 * angle))
     return wp.transform(p + v * h, wp.normalize(dq * q))

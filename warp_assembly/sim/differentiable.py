@@ -42,7 +42,8 @@ from warp_assembly.sim.contact import (
 )
 from warp_assembly.sim.kernels import Samples, StepParams, import_state_kernel
 from warp_assembly.sim.params import SimParams
-from warp_assembly.sim.simulator import make_samples, step_params
+from warp_assembly.sim.convention import transform_to_thesis
+from warp_assembly.sim.simulator import default_cluster_cell, make_samples, step_params
 from warp_assembly.tasks.base import AssemblyTask
 
 FIT_PARAMETERS = ("mu", "k_p", "d_lin")
@@ -234,19 +235,11 @@ def record_frame_kernel(
     x: wp.array3d(dtype=float),
     x_dot: wp.array3d(dtype=float),
 ):
-    """``x[frame] = [p, qw, qx, qy, qz]``, ``x_dot[frame] = [v, omega]``: ``export_state_kernel``'s conversion,
-    repeated here because that module is compiled without adjoints."""
+    """``x[frame] = [p, qw, qx, qy, qz]``, ``x_dot[frame] = [v, omega]``."""
     tid = wp.tid()
-    X = body_q[tid]
-    p = wp.transform_get_translation(X)
-    q = wp.transform_get_rotation(X)
-    x[frame, tid, 0] = p[0]
-    x[frame, tid, 1] = p[1]
-    x[frame, tid, 2] = p[2]
-    x[frame, tid, 3] = q[3]
-    x[frame, tid, 4] = q[0]
-    x[frame, tid, 5] = q[1]
-    x[frame, tid, 6] = q[2]
+    xt = transform_to_thesis(body_q[tid])
+    for i in range(7):
+        x[frame, tid, i] = xt[i]
     qd = body_qd[tid]
     for i in range(6):
         x_dot[frame, tid, i] = qd[i]
@@ -333,8 +326,7 @@ class DiffSim:
         self.params = params if params is not None else task.sim_params
         self.device = str(wp.get_device(device))
         # same default cell as AssemblySim, so the samples (and the float sums) come in the same order
-        span = float(np.max(task.active.mesh.extents))
-        cell = cluster_cell if cluster_cell is not None else max(span / 6.0, 1e-4)
+        cell = cluster_cell if cluster_cell is not None else default_cluster_cell(task)
         active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
         self._passive_shape = task.passive.sdf_shape(self.device)
         self._active_shape = task.active.sdf_shape(self.device)

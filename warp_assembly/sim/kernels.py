@@ -11,6 +11,7 @@ from __future__ import annotations
 import warp as wp
 
 from warp_assembly.geometry.sdf import SdfShape, sdf_contact_normal, sdf_eval
+from warp_assembly.sim.convention import thesis_to_transform, transform_to_thesis, vec7
 from warp_assembly.sim.contact import (
     block_bottom_right,
     block_top_right,
@@ -205,18 +206,11 @@ def export_state_kernel(
     x: wp.array2d(dtype=wp.float32),
     x_dot: wp.array2d(dtype=wp.float32),
 ):
-    """Warp state -> thesis order ``x = [x, y, z, qw, qx, qy, qz]``, ``x_dot = [v, omega]`` (the one place)."""
+    """Warp state -> thesis order ``x`` (B, 7), ``x_dot = [v, omega]`` (B, 6)."""
     tid = wp.tid()
-    X = body_q[tid]
-    p = wp.transform_get_translation(X)
-    q = wp.transform_get_rotation(X)
-    x[tid, 0] = p[0]
-    x[tid, 1] = p[1]
-    x[tid, 2] = p[2]
-    x[tid, 3] = q[3]
-    x[tid, 4] = q[0]
-    x[tid, 5] = q[1]
-    x[tid, 6] = q[2]
+    xt = transform_to_thesis(body_q[tid])
+    for i in range(7):
+        x[tid, i] = xt[i]
     qd = body_qd[tid]
     for i in range(6):
         x_dot[tid, i] = qd[i]
@@ -235,8 +229,7 @@ def import_state_kernel(
     tid = wp.tid()
     if mask[tid] == 0:
         return
-    q = wp.normalize(wp.quat(x[tid, 4], x[tid, 5], x[tid, 6], x[tid, 3]))
-    body_q[tid] = wp.transform(wp.vec3(x[tid, 0], x[tid, 1], x[tid, 2]), q)
+    body_q[tid] = thesis_to_transform(vec7(x[tid, 0], x[tid, 1], x[tid, 2], x[tid, 3], x[tid, 4], x[tid, 5], x[tid, 6]))
     body_qd[tid] = wp.spatial_vector(
         x_dot[tid, 0], x_dot[tid, 1], x_dot[tid, 2], x_dot[tid, 3], x_dot[tid, 4], x_dot[tid, 5]
     )

@@ -57,6 +57,12 @@ def make_samples(points: np.ndarray, cell: float, device: str) -> Samples:
     return s
 
 
+def default_cluster_cell(task: AssemblyTask) -> float:
+    """Broad-phase cell edge (m): 1/6 of the active part's largest extent (measured fastest on
+    peg-in-hole: fewer, larger clusters beat tighter culling)."""
+    return max(float(np.max(task.active.mesh.extents)) / 6.0, 1e-4)
+
+
 def step_params(p: SimParams, active: Part) -> StepParams:
     """Pack ``SimParams`` (and the active part's bounding sphere) for the kernel."""
     sp = StepParams()
@@ -90,8 +96,7 @@ class AssemblySim:
         num_worlds: B.
         params: overrides ``task.sim_params`` when given.
         device: Warp/torch device, e.g. ``"cpu"`` or ``"cuda:0"``.
-        cluster_cell: edge (m) of the broad-phase cells; default 1/6 of the active part's largest extent
-            (measured fastest on peg-in-hole: fewer, larger clusters beat tighter culling).
+        cluster_cell: edge (m) of the broad-phase cells; default ``default_cluster_cell(task)``.
         nonfinite_input: ``"raise"`` (default) rejects a non-finite ``f_h`` with an error naming the worlds;
             ``"flag"`` marks those worlds ``nonfinite_input`` and leaves the others running.
         threads: CPU only: the batch is split into this many contiguous chunks launched from a thread
@@ -111,8 +116,7 @@ class AssemblySim:
         self.device = str(wp.get_device(device))
         self.nonfinite_input = nonfinite_input
         B = self.num_worlds
-        span = float(np.max(task.active.mesh.extents))
-        cell = cluster_cell if cluster_cell is not None else max(span / 6.0, 1e-4)
+        cell = cluster_cell if cluster_cell is not None else default_cluster_cell(task)
         active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
         self._passive_shape = task.passive.sdf_shape(self.device)
         self._active_shape = task.active.sdf_shape(self.device)
