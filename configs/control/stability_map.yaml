@@ -1,0 +1,23 @@
+# @package _global_
+# Contact-stability map: the largest stable force gain K_P vs control rate and environment stiffness, all gains
+# and stiffnesses of one rate in one batch (scripts/exp_stability_map.py)
+seed: 0
+robot: ur10
+q0: [0.0, -1.2, 1.6, -1.97, -1.5708, 0.0]
+rates_hz: [83.3, 100.0, 125.0, 500.0]   # KR16, LWA4P, UR10, UR10e
+stiffness_range: [1.0e3, 1.0e6]         # [N/m] effective contact stiffness (surface in series with structure), log-spaced
+n_stiffness: 40
+gain_range: [1.0e-3, 10.0]              # K_P of f_c = K_P f_n (eq. 4.8), log-spaced
+n_gains: 50
+duration: 2.0          # [s] per rate
+target_force: 10.0     # [N] pressing down (f_n = f^d - f, eq. 4.10)
+start_gap: 0.0005      # [m]
+dt: 0.01               # [s] virtual time step
+servo: {bandwidth_hz: 20.0, damping_ratio: 1.0, substeps: 4, latency_cycles: 1}
+force_noise: 0.1
+stable_std: 1.0        # [N] force std over the last quarter below this (and peak < 3 f_d) counts as stable
+stable_error: 2.0      # [N] |mean - target| below this counts as converged
+smoke: false           # true: 4 x 5 grid, 0.3 s, two rates
+hydra:
+  run:
+    dir: outputs/exp_stability_map/${now:%Y-%m-%d_%H-%M-%S}
