@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -19,7 +20,9 @@ from warp_assembly.geometry.parts import Part, cluster_points
 from warp_assembly.sim.kernels import Samples, StepParams, export_state_kernel, frame_kernel, import_state_kernel
 from warp_assembly.sim.params import SimParams
 from warp_assembly.sim.pose import quat_angle
-from warp_assembly.tasks.base import AssemblyTask
+
+if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run time would be circular
+    from warp_assembly.tasks.base import AssemblyTask
 
 STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed"}
 
