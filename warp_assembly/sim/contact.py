@@ -60,6 +60,46 @@ def block_bottom_right(K: wp.mat33, r: wp.vec3) -> wp.mat33:
     return -S * K * S
 
 
+@wp.struct
+class ImplicitSystem:
+    """One world's 6x6 SPD system ``[[P, Q], [Q^T, R]] u' = [b1, b2]`` for the new twist ``u' = [v', w']``."""
+
+    P: wp.mat33
+    Q: wp.mat33
+    R: wp.mat33
+    b1: wp.vec3
+    b2: wp.vec3
+
+
+@wp.func
+def base_system(mass: float, I_world: wp.mat33, d_lin: float, d_rot: float, h: float, v: wp.vec3, w: wp.vec3,
+                f: wp.vec3, t: wp.vec3) -> ImplicitSystem:
+    """Mass, damping (eq. 3.7) and command wrench: ``(M/h + D) u' = M u / h + f_h``."""
+    eye = wp.identity(n=3, dtype=float)
+    s = ImplicitSystem()
+    s.P = eye * (mass / h + d_lin)
+    s.Q = wp.mat33(0.0)
+    s.R = I_world / h + eye * d_rot
+    s.b1 = v * (mass / h) + f
+    s.b2 = I_world * w / h + t
+    return s
+
+
+@wp.func
+def add_point_contact(s: ImplicitSystem, d: float, n: wp.vec3, r: wp.vec3, w_prev: wp.vec3, h: float, k_p: float,
+                      k_d: float, ramp_depth: float, mu: float, c_stick: float, slip_velocity: float) -> ImplicitSystem:
+    """``s`` plus one penetrating sample's ``J^T K J`` and ``J^T k_p d n`` (module docstring)."""
+    K = contact_stiffness(d, n, w_prev, h, k_p, k_d, ramp_depth, mu, c_stick, slip_velocity)
+    fk = n * (k_p * d)
+    out = ImplicitSystem()
+    out.P = s.P + K
+    out.Q = s.Q + block_top_right(K, r)
+    out.R = s.R + block_bottom_right(K, r)
+    out.b1 = s.b1 + fk
+    out.b2 = s.b2 + wp.cross(r, fk)
+    return out
+
+
 @wp.func
 def solve_blocks(P: wp.mat33, Q: wp.mat33, R: wp.mat33, b1: wp.vec3, b2: wp.vec3) -> wp.spatial_vector:
     """Solve ``[[P, Q], [Q^T, R]] u = [b1, b2]`` (SPD) by its Schur complement in 3x3 blocks."""

@@ -12,13 +12,7 @@ import warp as wp
 
 from warp_assembly.geometry.sdf import SdfShape, sdf_contact_normal, sdf_eval
 from warp_assembly.sim.convention import thesis_to_transform, transform_to_thesis, vec7
-from warp_assembly.sim.contact import (
-    block_bottom_right,
-    block_top_right,
-    contact_stiffness,
-    integrate_pose,
-    solve_blocks,
-)
+from warp_assembly.sim.contact import add_point_contact, base_system, integrate_pose, solve_blocks
 
 # the fused kernel is never differentiated (see differentiable.py); skipping adjoints keeps it lean
 wp.set_module_options({"enable_backward": False})
@@ -104,7 +98,6 @@ def frame_kernel(
     v = wp.spatial_top(qd)
     w = wp.spatial_bottom(qd)
     h = prm.h
-    eye = wp.identity(n=3, dtype=float)
 
     wrench_f = wp.vec3(0.0)
     wrench_t = wp.vec3(0.0)
@@ -114,11 +107,7 @@ def frame_kernel(
     for _s in range(prm.substeps):
         R = wp.quat_to_matrix(q)
         I_world = R * wp.diag(prm.inertia) * wp.transpose(R)
-        P = eye * (prm.mass / h + prm.d_lin)
-        Q = wp.mat33(0.0)
-        Rb = I_world / h + eye * prm.d_rot
-        b1 = v * (prm.mass / h) + f_ext
-        b2 = I_world * w / h + t_ext
+        sys = base_system(prm.mass, I_world, prm.d_lin, prm.d_rot, h, v, w, f_ext, t_ext)
 
         # whole-body broad phase: the active part's bounding sphere against the passive solid
         centre = p + R * prm.bound_center
@@ -134,14 +123,8 @@ def frame_kernel(
                         if phi < 0.0:
                             d = -phi
                             n = sdf_contact_normal(passive, x, prm.normal_eps)
-                            K = contact_stiffness(d, n, v + wp.cross(w, r), h, prm.k_p, prm.k_d, prm.ramp_depth,
-                                                  prm.mu, prm.c_stick, prm.slip_velocity)
-                            fk = n * (prm.k_p * d)
-                            P += K
-                            Q += block_top_right(K, r)
-                            Rb += block_bottom_right(K, r)
-                            b1 += fk
-                            b2 += wp.cross(r, fk)
+                            sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
+                                                    prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
                             deepest = wp.max(deepest, d)
                             touching += 1
             # passive edge samples against the active solid (normal: into the active part's outside, negated)
@@ -157,18 +140,12 @@ def frame_kernel(
                             d = -phi
                             n = -(R * sdf_contact_normal(active, ea, prm.normal_eps))
                             r = e - p
-                            K = contact_stiffness(d, n, v + wp.cross(w, r), h, prm.k_p, prm.k_d, prm.ramp_depth,
-                                                  prm.mu, prm.c_stick, prm.slip_velocity)
-                            fk = n * (prm.k_p * d)
-                            P += K
-                            Q += block_top_right(K, r)
-                            Rb += block_bottom_right(K, r)
-                            b1 += fk
-                            b2 += wp.cross(r, fk)
+                            sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
+                                                    prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
                             deepest = wp.max(deepest, d)
                             touching += 1
 
-        u = solve_blocks(P, Q, Rb, b1, b2)
+        u = solve_blocks(sys.P, sys.Q, sys.R, sys.b1, sys.b2)
         v_new = wp.spatial_top(u)
         w_new = wp.spatial_bottom(u)
         # contact wrench consistent with the implicit step: M (u' - u)/h + D u' - f_h
