@@ -21,6 +21,7 @@ eval:
   strength: 1.0
   noise_scale: 0.5
   record_worlds: 16    # rollouts written to rollouts.rrd
+  clip_wrench: true    # bound |f| and |tau| to the task's teach-device limits (section 3.2.3)
 
 hydra:
   run:

@@ -104,7 +104,7 @@ def main(cfg: DictConfig) -> None:
     policy = SkillPolicy(model, num_worlds=batch, mode=str(ev.mode), hold=hold, strength=float(ev.strength),
                          noise_scale=float(ev.noise_scale), seed=int(cfg.seed), device=str(cfg.device))
     result = evaluate(policy, task, starts, tuple(float(t) for t in ev.time_limits), device=str(cfg.device),
-                      record_worlds=int(ev.record_worlds), progress=bool(cfg.progress))
+                      record_worlds=int(ev.record_worlds), progress=bool(cfg.progress), clip_wrench=bool(ev.clip_wrench))
     limit = max(result.limits)
     summaries = {f"{lim:g}s": result.summary(lim) for lim in result.limits}
     rows = result.rows()

@@ -138,6 +138,7 @@ def evaluate(
     curve_dt: float = 0.1,
     progress: bool = False,
     sim: AssemblySim | None = None,
+    clip_wrench: bool = True,
 ) -> EvalResult:
     """Roll ``policy`` out from ``starts (n, 7)`` for ``max(time_limit_s)`` s of simulated time.
 
@@ -146,6 +147,8 @@ def evaluate(
     the one run. ``record_worlds``: keep every frame's pose of the first W rollouts (for Rerun).
     ``sim``: an existing simulator of ``policy.num_worlds`` worlds to reuse (built on ``device`` if None).
     Finished batches stop early once every world has succeeded or is unstable.
+    ``clip_wrench``: bound the force and torque norms to ``task.force_limit`` / ``task.torque_limit``, as
+    the teach device bounds a demonstrator's wrench (section 3.2.3); the policy sees the clipped wrench.
     """
     limits = tuple(sorted({float(t) for t in (time_limit_s if isinstance(time_limit_s, Sequence) else [time_limit_s])}))
     if not limits or limits[0] <= 0 or not all(math.isfinite(t) for t in limits):
@@ -190,6 +193,8 @@ def evaluate(
             f_h = policy.act(state.x, state.x_dot, f_h)
             done = done_frame >= 0
             f_h = torch.where(done[:, None], 0.0, f_h)
+            if clip_wrench:
+                f_h = torch.cat([_clip_norm(f_h[:, :3], task.force_limit), _clip_norm(f_h[:, 3:], task.torque_limit)], 1)
             state = sim.step(f_h)
             d = state.x[:, :3].norm(dim=1)
             ok = sim.success() & ~done
@@ -228,6 +233,11 @@ def evaluate(
     return EvalResult(starts=starts.cpu().numpy(), time_to_success=tts, final_distance=final, unstable=unstable,
                       status=status, distance_curve=curve, curve_dt=curve_every * frame_dt, trajectory=traj,
                       frame_dt=frame_dt, wall_s=time.perf_counter() - t0, limits=limits)
+
+
+def _clip_norm(v: torch.Tensor, limit: float) -> torch.Tensor:
+    """(B, 3) rows scaled down to norm ``limit`` where longer."""
+    return v * (limit / v.norm(dim=1, keepdim=True).clamp_min(limit))
 
 
 def plot_boxplots(results: dict[str, EvalResult], limit_s: float, path: str, title: str = "") -> str:

@@ -43,7 +43,7 @@ def peg():
 
 def test_push_down_succeeds_push_up_fails_with_both_limits(peg):
     starts = fixed_start(peg).expand(3, 7)  # aligned, 22 mm above the goal
-    down = evaluate(ConstantPush([-60.0, -60.0]), peg, starts, (0.5, 1.0), record_worlds=2)
+    down = evaluate(ConstantPush([-60.0, -60.0]), peg, starts, (0.5, 1.0), record_worlds=2, clip_wrench=False)
     # 22 mm at the free-flight speed f / d_lin = 30 mm/s: about 0.73 s, so 1 s suffices and 0.5 s does not
     assert down.rollouts == 3 and down.final_distance[1.0].shape == (3,)
     assert np.all((down.time_to_success > 0.6) & (down.time_to_success < 0.85))
@@ -60,7 +60,10 @@ def test_push_down_succeeds_push_up_fails_with_both_limits(peg):
     assert s["success_rate"] == 1.0 and s["unstable"] == 0 and s["final_distance_mm"]["max"] <= 0.5
     assert len(down.rows()) == 3 and down.rows()[0]["success_1s"] is True
 
-    up = evaluate(ConstantPush([60.0]), peg, starts[:1], 1.0)
+    up = evaluate(ConstantPush([60.0]), peg, starts[:1], 1.0, clip_wrench=False)
+    # clipped to the task's 34 N force limit the same push is slower: 22 mm at 17 mm/s, about 1.3 s
+    slow = evaluate(ConstantPush([-60.0]), peg, starts[:1], 2.0)
+    assert 1.15 < slow.time_to_success[0] < 1.5
     assert not up.success(1.0).any() and np.isinf(up.time_to_success).all()
     assert up.final_distance[1.0][0] > 0.022 + 0.02  # moved away from the goal
     assert up.summary(1.0)["median_time_s"] is None
@@ -68,7 +71,7 @@ def test_push_down_succeeds_push_up_fails_with_both_limits(peg):
 
 def test_unstable_worlds_are_failures_reported_separately(peg):
     starts = fixed_start(peg).expand(2, 7)
-    r = evaluate(ConstantPush([-1.0e4, -60.0]), peg, starts, 1.0)
+    r = evaluate(ConstantPush([-1.0e4, -60.0]), peg, starts, 1.0, clip_wrench=False)
     assert r.unstable.tolist() == [True, False]
     assert r.success(1.0).tolist() == [False, True]
     assert r.status[0] != 0 and r.status[1] == 0
