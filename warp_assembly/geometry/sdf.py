@@ -162,27 +162,68 @@ def sdf_primitive_grad(shape: SdfShape, i: int, p_part: wp.vec3, eps: float) -> 
     return wp.transform_vector(X, g)
 
 
+ALL_PRIMITIVES = wp.constant(-1)  # a mask with every bit set
+
+
 @wp.func
-def sdf_contact_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec3:
+def sdf_relevant_mask(shape: SdfShape, c: wp.vec3, radius: float, margin: float) -> int:
+    """Bit mask of the primitives that can decide the CSG value of a penetrating point in the ball
+    ``|x - c| <= radius``: a union primitive only if it reaches into the ball (SDFs are 1-Lipschitz, so
+    ``d_i(c) >= radius`` keeps it positive there and never the minimum of a negative value); a cut only if
+    it comes within ``margin`` (the deepest penetration still simulated) of the ball."""
+    mask = int(0)
+    for i in range(shape.count):
+        di = sdf_primitive(shape, i, c)
+        reach = radius
+        if shape.prim_op[i] == OP_SUBTRACT:
+            reach = radius + margin
+        if di < reach:
+            mask = mask | (1 << i)
+    return mask
+
+
+@wp.func
+def sdf_eval_masked(shape: SdfShape, p: wp.vec3, mask: int) -> float:
+    """``sdf_eval`` over the primitives whose bit is set in ``mask``."""
+    d = SDF_FAR
+    for i in range(shape.count):
+        if (mask >> i) & 1:
+            di = sdf_primitive(shape, i, p)
+            if shape.prim_op[i] == OP_UNION:
+                d = wp.min(d, di)
+            else:
+                d = wp.max(d, -di)
+    return d
+
+
+@wp.func
+def sdf_contact_normal_masked(shape: SdfShape, p: wp.vec3, eps: float, mask: int) -> wp.vec3:
     """Outward unit normal at ``p``: the gradient of the primitive that decides the CSG value (flipped
     for a cut); exact for boxes and cylinders, central differences on grids. Only evaluated for
     penetrating samples, so the cheap ``sdf_eval`` does the culling."""
     d = SDF_FAR
     owner = int(0)
     for i in range(shape.count):
-        di = sdf_primitive(shape, i, p)
-        if shape.prim_op[i] == OP_UNION:
-            if di < d:
-                d = di
-                owner = i
-        else:
-            if -di > d:
-                d = -di
-                owner = i
+        if (mask >> i) & 1:
+            di = sdf_primitive(shape, i, p)
+            if shape.prim_op[i] == OP_UNION:
+                if di < d:
+                    d = di
+                    owner = i
+            else:
+                if -di > d:
+                    d = -di
+                    owner = i
     n = sdf_primitive_grad(shape, owner, p, eps)
     if shape.prim_op[owner] == OP_SUBTRACT:
         n = -n
     return n
+
+
+@wp.func
+def sdf_contact_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec3:
+    """``sdf_contact_normal_masked`` over all primitives."""
+    return sdf_contact_normal_masked(shape, p, eps, ALL_PRIMITIVES)
 
 
 @wp.func

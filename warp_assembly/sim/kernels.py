@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from warp_assembly.geometry.sdf import SdfShape, sdf_contact_normal, sdf_eval
+from warp_assembly.geometry.sdf import SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
 from warp_assembly.sim.convention import thesis_to_transform, transform_to_thesis, vec7
 from warp_assembly.sim.contact import add_point_contact, base_system, integrate_pose, solve_blocks
 
@@ -115,14 +115,16 @@ def frame_kernel(
             # active samples against the passive solid (normal: out of the passive part)
             for c in range(active_samples.clusters):
                 cc = p + R * active_samples.center[c]
-                if sdf_eval(passive, cc) < active_samples.radius[c]:
+                rc = active_samples.radius[c]
+                if sdf_eval(passive, cc) < rc:
+                    mask = sdf_relevant_mask(passive, cc, rc, prm.max_penetration)
                     for i in range(active_samples.start[c], active_samples.start[c + 1]):
                         r = R * active_samples.points[i]
                         x = p + r
-                        phi = sdf_eval(passive, x)
+                        phi = sdf_eval_masked(passive, x, mask)
                         if phi < 0.0:
                             d = -phi
-                            n = sdf_contact_normal(passive, x, prm.normal_eps)
+                            n = sdf_contact_normal_masked(passive, x, prm.normal_eps, mask)
                             sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
                                                     prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
                             deepest = wp.max(deepest, d)
@@ -131,14 +133,16 @@ def frame_kernel(
             Rt = wp.transpose(R)
             for c in range(passive_samples.clusters):
                 ca = Rt * (passive_samples.center[c] - p)
-                if sdf_eval(active, ca) < passive_samples.radius[c]:
+                rc = passive_samples.radius[c]
+                if sdf_eval(active, ca) < rc:
+                    mask = sdf_relevant_mask(active, ca, rc, prm.max_penetration)
                     for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
                         e = passive_samples.points[i]
                         ea = Rt * (e - p)
-                        phi = sdf_eval(active, ea)
+                        phi = sdf_eval_masked(active, ea, mask)
                         if phi < 0.0:
                             d = -phi
-                            n = -(R * sdf_contact_normal(active, ea, prm.normal_eps))
+                            n = -(R * sdf_contact_normal_masked(active, ea, prm.normal_eps, mask))
                             r = e - p
                             sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
                                                     prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
