@@ -20,6 +20,7 @@ from ..virtual_model import VirtualModel
 from .chain import ChainModel
 from .config import ControllerConfig
 from .frames import controlled_frame, wrench_to_base
+from .fused_cycle import FusedCycle, fused_available
 from .pose import pose_error, pose_from_matrix
 from .solve import spd_solve
 from .validate import Status, check_shapes, input_status
@@ -51,7 +52,7 @@ class StepOutput:
         q_dot: ``(B, n)`` commanded joint velocities (rad/s of virtual time).
         x: ``(B, 7)`` pose of the controlled frame at the cycle's start configuration.
         f_n: ``(B, 6)`` net force of the last internal iteration (N, N m).
-        status: ``(B,)`` int8 input status; non-OK robots repeat their previous command with zero velocity.
+        status: ``(B,)`` int8 status; non-OK robots repeat their previous command with zero velocity.
         state: the :class:`ControllerState` for the next cycle.
     """
 
@@ -66,19 +67,27 @@ class StepOutput:
 class FDCC:
     """Batched FDCC (or, with ``mapping != "fd"``, an admittance controller through JI/DLS/SDLS/JT).
 
+    Two implementations compute the same commands (tested to 1e-9): the whole cycle as one Warp kernel
+    (:class:`~fdcc_batched.control.fused_cycle.FusedCycle`; float64 robots, mapping ``fd`` or ``jt``) and the
+    torch reference path (any dtype and mapping), whose kinematics come from :class:`ChainModel`.
+
     Args:
         robot: the robots' kinematics (dtype and device are used throughout).
         config: the controller parameters.
-        fused: use the fused Warp kinematics kernel (float64 robots); ``None`` = whenever possible.
+        fused: run the fused control kernel; ``None`` = whenever :func:`fused_available`, ``False`` = torch path.
         gains: per-robot overrides of ``K``, ``D``, ``K_P``, ``K_D``, each ``(B, 6)`` (gain sweeps in one batch).
+        fused_kinematics: kinematics of the torch path and of :meth:`pose`: the fused Warp FK/J/H kernel
+            (float64) or pytorch-kinematics (``False``); ``None`` = Warp whenever possible.
+        threads: CPU launches per cycle of the fused kernel, each from its own Python thread.
     """
 
     def __init__(self, robot: Robot, config: ControllerConfig, fused: bool | None = None,
-                 gains: dict[str, torch.Tensor] | None = None):
+                 gains: dict[str, torch.Tensor] | None = None, fused_kinematics: bool | None = None,
+                 threads: int = 1):
         self.robot = robot
         self.config = config
         kw = dict(dtype=robot.dtype, device=robot.device)
-        self.chain = ChainModel(robot, VirtualModel(config.gamma), fused=fused)
+        self.chain = ChainModel(robot, VirtualModel(config.gamma), fused=fused_kinematics)
         params = {"fd": dict(gamma=config.gamma), "dls": dict(alpha=config.dls_alpha),
                   "sdls": dict(gamma_max=config.sdls_gamma_max)}.get(config.mapping, {})
         self.mapping = make_mapping(config.mapping, **params)
@@ -101,6 +110,12 @@ class FDCC:
         self._hi = robot.upper - m
         if bool((self._lo > self._hi).any()):
             raise ValueError(f"joint_limit_margin {m} rad leaves no room inside the limits of {robot.name}")
+        if fused and not fused_available(robot, config):
+            raise ValueError(f"the fused control kernel needs a float64 robot and mapping 'fd' or 'jt', got "
+                             f"{robot.dtype} and mapping {config.mapping!r}")
+        self.fused = fused_available(robot, config) if fused is None else bool(fused)
+        self._cycle = FusedCycle(robot, config, self._lo, self._hi, threads) if self.fused else None
+        self._gains = tuple(g if g.ndim == 2 else g[None] for g in (self._K, self._D, self._K_P, self._K_D))
 
     def initial_state(self, q: torch.Tensor) -> ControllerState:
         """State at rest at the joint positions ``q`` ``(B, n)``."""
@@ -136,6 +151,14 @@ class FDCC:
         B, n = state.q.shape
         check_shapes(B, n, self.robot.dtype, self.robot.device, x_d=x_d, x_dot_d=x_dot_d, f_d=f_d, q=q,
                      q_dot=q_dot, f=f)
+        if self._cycle is not None:
+            for name, g in zip(("K", "D", "K_P", "K_D"), self._gains):
+                if g.shape[0] not in (1, B):
+                    raise ValueError(f"gains[{name!r}] has {g.shape[0]} rows for a batch of {B} robots")
+            q_out, qd_out, f_n_out, x0, status = self._cycle(self._gains, (state.q, state.q_dot, state.f_n),
+                                                             (x_d, x_dot_d, f_d, q, q_dot, f))
+            new_state = ControllerState(q=q_out, q_dot=qd_out, f_n=f_n_out, status=status)
+            return StepOutput(q=q_out, q_dot=qd_out, x=x0, f_n=f_n_out, status=status, state=new_state)
         status = input_status(x_d, x_dot_d, f_d, q, q_dot, f, self.robot.lower, self.robot.upper,
                               cfg.q_tolerance, cfg.max_force, cfg.max_torque)
         ok = (status == Status.OK)[:, None]

@@ -15,6 +15,7 @@ class Status(IntEnum):
     BAD_QUATERNION = 2  # target orientation not a unit quaternion (|norm - 1| > 1e-3)
     Q_OUT_OF_RANGE = 3  # measured q beyond the joint limits by more than q_tolerance
     WRENCH_OUT_OF_RANGE = 4  # sensor or target force/torque beyond max_force / max_torque
+    NUMERICAL_FAILURE = 5  # fused kernel only: H or J J^T not positive definite, or a non-finite result
 
 
 def check_shapes(batch: int, dof: int, dtype: torch.dtype, device: torch.device, **tensors: torch.Tensor) -> None:
