@@ -1,0 +1,97 @@
+"""Geometry oracles: analytic SDFs vs trimesh, mesh-grid SDF vs the analytic one, cluster masks, samples."""
+
+import numpy as np
+import pytest
+import trimesh
+import warp as wp
+
+from warp_assembly.geometry.parts import Part, Primitive, cluster_points
+from warp_assembly.geometry.sdf import SdfShape, sdf_eval, sdf_eval_masked, sdf_relevant_mask
+from warp_assembly.tasks.library import make_task
+
+
+@pytest.fixture(scope="module")
+def plate():
+    return Part.from_primitives("plate", [
+        Primitive("box", (0.04, 0.03, 0.02), (0.0, 0.0, -0.01)),
+        Primitive("cylinder", (0.005, 0.03), (0.004, 0.0, -0.01), op="subtract"),
+        Primitive("box", (0.01, 0.01, 0.01), (0.0, 0.0, 0.005), (0.92388, 0.0, 0.0, 0.38268)),
+    ], spacing=0.002)
+
+
+def test_analytic_sdf_sign_matches_trimesh_containment(plate):
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(plate.mesh.bounds[0] - 0.005, plate.mesh.bounds[1] + 0.005, size=(4000, 3))
+    d = plate.sdf(pts)
+    inside = plate.mesh.contains(pts)
+    sure = np.abs(d) > 2e-4  # the CSG mesh's cylinder is faceted
+    assert (inside[sure] == (d[sure] < 0)).all()
+
+
+def test_analytic_sdf_distance_matches_mesh_distance_outside(plate):
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(plate.mesh.bounds[0] - 0.01, plate.mesh.bounds[1] + 0.01, size=(400, 3))
+    d = plate.sdf(pts)
+    outside = d > 1e-3
+    _, dist, _ = trimesh.proximity.closest_point(plate.mesh, pts[outside])
+    # CSG distances are exact outside unions and a lower bound where a cut decides: never larger
+    assert (d[outside] <= dist + 1e-4).all()
+    assert np.median(np.abs(d[outside] - dist)) < 1e-4
+
+
+def test_mesh_grid_sdf_agrees_with_analytic(tmp_path):
+    peg = make_task("peg_in_hole", size=None, peg_width=0.008, clearance=1e-4)
+    path = tmp_path / "plate.stl"
+    peg.passive.mesh.export(path)
+    grid = Part.from_mesh_file("plate", str(path), spacing=0.002, grid_resolution=3e-4)
+    rng = np.random.default_rng(2)
+    pts = rng.uniform([-0.012, -0.012, -0.02], [0.012, 0.012, 0.01], size=(2000, 3))
+    near = np.abs(peg.passive.sdf(pts)) < 0.004
+    err = np.abs(grid.sdf(pts[near]) - peg.passive.sdf(pts[near]))
+    assert np.percentile(err, 95) < 1e-4
+
+
+@wp.kernel
+def _masked_kernel(shape: SdfShape, centers: wp.array(dtype=wp.vec3), radius: float, margin: float,
+                   points: wp.array2d(dtype=wp.vec3), full: wp.array2d(dtype=float), masked: wp.array2d(dtype=float)):
+    c, j = wp.tid()
+    mask = sdf_relevant_mask(shape, centers[c], radius, margin)
+    full[c, j] = sdf_eval(shape, points[c, j])
+    masked[c, j] = sdf_eval_masked(shape, points[c, j], mask)
+
+
+def test_cluster_masks_keep_every_penetration(plate):
+    rng = np.random.default_rng(3)
+    C, P, radius, margin = 300, 32, 0.003, 0.002
+    centers = rng.uniform(plate.mesh.bounds[0], plate.mesh.bounds[1], size=(C, 3))
+    dirs = rng.normal(size=(C, P, 3))
+    dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+    pts = centers[:, None] + dirs * radius * rng.uniform(0, 1, size=(C, P, 1)) ** (1 / 3)
+    full = wp.zeros((C, P), dtype=float)
+    masked = wp.zeros((C, P), dtype=float)
+    wp.launch(_masked_kernel, dim=(C, P), inputs=[plate.sdf_shape("cpu"), wp.array(centers, dtype=wp.vec3), radius, margin,
+                                                 wp.array(pts, dtype=wp.vec3), full, masked])
+    f, m = full.numpy(), masked.numpy()
+    relevant = (f < 0) & (f > -margin)
+    assert relevant.sum() > 500
+    assert np.array_equal(f[relevant], m[relevant])
+    assert ((m < 0) == (f < 0))[f > -margin].all()
+
+
+def test_samples_lie_on_the_surface_and_edges_on_sharp_features(plate):
+    assert np.abs(plate.sdf(plate.surface_points)).max() < 1e-6
+    assert np.abs(plate.sdf(plate.edge_points)).max() < 1e-6
+    # the hole's rim (r = 5 mm around x = 4 mm at the plate's top) is sampled as an edge
+    rim = plate.edge_points[np.isclose(plate.edge_points[:, 2], 0.0, atol=1e-6)]
+    r = np.linalg.norm(rim[:, :2] - [0.004, 0.0], axis=1)
+    assert (np.abs(r - 0.005) < 1e-5).sum() > 10
+
+
+def test_clusters_partition_and_bound_their_points():
+    pts = np.random.default_rng(4).uniform(-0.02, 0.02, size=(500, 3))
+    cl = cluster_points(pts, 0.01)
+    assert cl.start[-1] == len(pts) and len(cl.center) == len(cl.start) - 1
+    assert np.array_equal(np.sort(cl.points, axis=0), np.sort(pts, axis=0))
+    for c in range(len(cl.center)):
+        block = cl.points[cl.start[c]:cl.start[c + 1]]
+        assert np.linalg.norm(block - cl.center[c], axis=1).max() <= cl.radius[c] + 1e-12
