@@ -100,22 +100,6 @@ def test_fused_cycle_equals_torch_reference(name, cfg_name):
         assert bool(((s_fused.q >= lo - 1e-12) & (s_fused.q <= hi + 1e-12)).all())
 
 
-def test_fused_cycle_split_over_threads_is_identical():
-    robot = load_robot("ur10")
-    cfg = CONFIGS["compliance_measured"]
-    B = 37
-    g = torch.Generator().manual_seed(4)
-    one, two = FDCC(robot, cfg), FDCC(robot, cfg, threads=2)
-    q0, qt = _inputs(robot, B, g, 0.2)
-    x_d = one.pose(torch.minimum(torch.maximum(qt, robot.lower), robot.upper))
-    f = torch.randn(B, 6, generator=g, dtype=F64)
-    z = torch.zeros(B, 6, dtype=F64)
-    s = one.initial_state(q0)
-    a, b = one.step(s, x_d, z, z, q0, s.q_dot, f), two.step(s, x_d, z, z, q0, s.q_dot, f)
-    for name in ("q", "q_dot", "f_n", "x", "status"):
-        assert torch.equal(getattr(a, name), getattr(b, name)), name
-
-
 def test_fused_is_default_and_refuses_what_it_cannot_run():
     ur10 = load_robot("ur10")
     assert FDCC(ur10, ControllerConfig()).fused
@@ -123,8 +107,8 @@ def test_fused_is_default_and_refuses_what_it_cannot_run():
     assert not FDCC(load_robot("ur10", dtype=torch.float32), ControllerConfig()).fused
     with pytest.raises(ValueError, match="float64 robot and mapping"):
         FDCC(ur10, ControllerConfig(mapping="sdls"), fused=True)
-    with pytest.raises(ValueError, match="threads"):
-        FusedCycle(ur10, ControllerConfig(), ur10.lower, ur10.upper, threads=0)
+    with pytest.raises(ValueError, match="float64 robot and mapping"):
+        FusedCycle(ur10, ControllerConfig(mapping="ji"), ur10.lower, ur10.upper)
     ctrl = FDCC(ur10, ControllerConfig(), gains={"K": torch.ones(3, 6, dtype=F64)})
     s = ctrl.initial_state(torch.zeros(2, 6, dtype=F64))
     z = torch.zeros(2, 6, dtype=F64)

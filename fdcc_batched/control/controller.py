@@ -78,12 +78,10 @@ class FDCC:
         gains: per-robot overrides of ``K``, ``D``, ``K_P``, ``K_D``, each ``(B, 6)`` (gain sweeps in one batch).
         fused_kinematics: kinematics of the torch path and of :meth:`pose`: the fused Warp FK/J/H kernel
             (float64) or pytorch-kinematics (``False``); ``None`` = Warp whenever possible.
-        threads: CPU launches per cycle of the fused kernel, each from its own Python thread.
     """
 
     def __init__(self, robot: Robot, config: ControllerConfig, fused: bool | None = None,
-                 gains: dict[str, torch.Tensor] | None = None, fused_kinematics: bool | None = None,
-                 threads: int = 1):
+                 gains: dict[str, torch.Tensor] | None = None, fused_kinematics: bool | None = None):
         self.robot = robot
         self.config = config
         kw = dict(dtype=robot.dtype, device=robot.device)
@@ -114,7 +112,7 @@ class FDCC:
             raise ValueError(f"the fused control kernel needs a float64 robot and mapping 'fd' or 'jt', got "
                              f"{robot.dtype} and mapping {config.mapping!r}")
         self.fused = fused_available(robot, config) if fused is None else bool(fused)
-        self._cycle = FusedCycle(robot, config, self._lo, self._hi, threads) if self.fused else None
+        self._cycle = FusedCycle(robot, config, self._lo, self._hi) if self.fused else None
         self._gains = tuple(g if g.ndim == 2 else g[None] for g in (self._K, self._D, self._K_P, self._K_D))
 
     def initial_state(self, q: torch.Tensor) -> ControllerState:

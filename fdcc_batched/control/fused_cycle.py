@@ -9,14 +9,13 @@ null-space damping for redundant arms, the integration of Table 4.2 / 4.3 and th
 computes exactly what the torch reference path of :class:`~fdcc_batched.control.controller.FDCC` computes
 (tested to 1e-9); the torch glue of that path cost 2.6 µs per robot and cycle, this kernel a fraction of that.
 
-Warp runs a CPU launch on one thread; :class:`FusedCycle` can split the batch into ``threads`` launches from
-Python threads (ctypes releases the GIL during a launch).
+Warp runs a CPU launch on one thread. Splitting the batch into two launches from two Python threads (ctypes
+releases the GIL during a launch, checked) gave no gain on the shared 2-core machine (0.770 vs 0.779 µs per
+robot at B = 4096, load average ~5), so the cycle is one launch.
 """
 
 
 import functools
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 import torch
 import warp as wp
@@ -49,7 +48,6 @@ class CycleParams:
     p_EC: wp.vec3d
     R_ES: wp.mat33d
     p_ES: wp.vec3d
-    offset: int  # first robot of this launch (batch split over threads)
 
 
 @wp.func
@@ -184,7 +182,7 @@ def _kernel(n: int):
         x_out: wp.array2d(dtype=f64),
         status_out: wp.array(dtype=wp.int8),
     ):
-        b = wp.tid() + prm.offset
+        b = wp.tid()
         zero = f64(0.0)
         code = input_status(x_d, x_dot_d, f_d, q, q_dot, f, lower, upper, prm, b)
         # each gain is (B, 6) per robot or (1, 6) shared
@@ -305,33 +303,28 @@ def _rt(T) -> tuple[wp.mat33d, wp.vec3d]:
 
 
 class FusedCycle:
-    """One FDCC control cycle for ``B`` robots as a single kernel launch (or ``threads`` launches on CPU).
+    """One FDCC control cycle for ``B`` robots as a single kernel launch.
 
     Args:
         robot: a float64 robot (device used for the kernel).
         config: the controller configuration; ``mapping`` must be ``fd`` or ``jt``.
         lo / hi: ``(n,)`` command limits (rad): the URDF limits shrunk by ``joint_limit_margin``.
-        threads: CPU launches per cycle, each on its own Python thread (1 = one launch).
     """
 
-    def __init__(self, robot: Robot, config: ControllerConfig, lo: torch.Tensor, hi: torch.Tensor, threads: int = 1):
+    def __init__(self, robot: Robot, config: ControllerConfig, lo: torch.Tensor, hi: torch.Tensor):
         if not fused_available(robot, config):
             raise ValueError(f"the fused control kernel needs a float64 robot and mapping in {FUSED_MAPPINGS}, got "
                              f"{robot.dtype} and mapping {config.mapping!r}")
-        if not (isinstance(threads, int) and threads >= 1):
-            raise ValueError(f"threads must be an int >= 1, got {threads!r}")
         wp.init()
         self.robot = robot
         self.device = _wp_device(robot.device)
-        self.threads = threads if self.device == "cpu" else 1
-        self._pool = ThreadPoolExecutor(self.threads - 1) if self.threads > 1 else None
         self._chain = chain_data(robot, virtual_body_inertias(robot.spec, VirtualModel(config.gamma)), self.device)
         self._kernel = _kernel(robot.dof)
         self._config = config
-        self._split: dict[int, list] = {}
+        self._launch: dict[int, wp.Launch] = {}
         self._limits = [wp.from_torch(t.contiguous(), dtype=f64) for t in (robot.lower, robot.upper, lo, hi)]
 
-    def _make_params(self, offset: int) -> CycleParams:
+    def _make_params(self) -> CycleParams:
         config = self._config
         p = CycleParams()
         p.dt = config.dt
@@ -346,7 +339,6 @@ class FusedCycle:
         p.max_torque = config.max_torque
         p.R_EC, p.p_EC = _rt(config.T_E_C)
         p.R_ES, p.p_ES = _rt(config.T_E_S)
-        p.offset = offset
         return p
 
     def __call__(self, gains: tuple[torch.Tensor, ...], state: tuple[torch.Tensor, ...],
@@ -369,29 +361,23 @@ class FusedCycle:
                 torch.empty(B, dtype=torch.int8, device=q0.device))
         tensors = (*gains, *state, *inputs, *outs)
         stream = None if self.device == "cpu" else wp.stream_from_torch(q0.device)
-        launches = self._launches(B, tensors)
-        # raw array descriptors: wp.from_torch costs ~10 µs per array, which would dominate small batches
-        views = [_array_t(t) for t in tensors]
-        for cmd in launches:
-            for i, v in enumerate(views):
-                cmd.set_param_at_index_from_ctype(_FIRST_PER_CALL + i, v)
-        futures = [self._pool.submit(cmd.launch, stream) for cmd in launches[1:]]
-        launches[0].launch(stream)
-        for fut in futures:
-            fut.result()
-        return outs
-
-    def _launches(self, B: int, tensors: tuple[torch.Tensor, ...]) -> list[wp.Launch]:
-        """Recorded launches for a batch of ``B``: the batch split into ``threads`` contiguous ranges."""
-        if B not in self._split:
-            parts = min(self.threads, B)
-            bounds = [B * i // parts for i in range(parts + 1)]
+        entry = self._launch.get(B)
+        if entry is None:
             arrays = [wp.from_torch(t, dtype=wp.int8 if t.dtype == torch.int8 else f64) for t in tensors]
-            self._split[B] = [
-                wp.launch(self._kernel, dim=bounds[i + 1] - bounds[i], device=self.device, record_cmd=True,
-                          inputs=[self._chain, self._make_params(bounds[i]), *self._limits, *arrays])
-                for i in range(parts)]
-        return self._split[B]
+            cmd = wp.launch(self._kernel, dim=B, device=self.device, record_cmd=True,
+                            inputs=[self._chain, self._make_params(), *self._limits, *arrays])
+            entry = self._launch[B] = (cmd, [_array_t(t) for t in tensors])
+        cmd, views = entry
+        # reuse the array descriptors and only repoint them: wp.from_torch costs ~10 µs per array and even a
+        # fresh descriptor ~5 µs, which would dominate small batches
+        for i, t in enumerate(tensors):
+            v = views[i]
+            if t.stride(0) * t.element_size() != v.strides[0] or (t.ndim == 2 and t.stride(1) * t.element_size() != v.strides[1]):
+                v = views[i] = _array_t(t)
+            v.data = t.data_ptr()
+            cmd.set_param_at_index_from_ctype(_FIRST_PER_CALL + i, v)
+        cmd.launch(stream)
+        return outs
 
 
 _FIRST_PER_CALL = 6  # kernel arguments after chain, prm and the four limit arrays are set per call
@@ -407,4 +393,4 @@ def _array_t(t: torch.Tensor):
     """Warp's array descriptor of a float64/int8 torch tensor (no copy, any strides)."""
     size = t.element_size()
     return _array_struct()(data=t.data_ptr(), grad=0, ndim=t.ndim, shape=tuple(t.shape),
-                            strides=tuple(s * size for s in t.stride()))
+                           strides=tuple(s * size for s in t.stride()))
