@@ -170,8 +170,10 @@ def sdf_relevant_mask(shape: SdfShape, c: wp.vec3, radius: float, margin: float)
     """Bit mask of the primitives that can decide the CSG value of a penetrating point in the ball
     ``|x - c| <= radius``: a union primitive only if it reaches into the ball (SDFs are 1-Lipschitz, so
     ``d_i(c) >= radius`` keeps it positive there and never the minimum of a negative value); a cut only if
-    it comes within ``margin`` (the deepest penetration still simulated) of the ball."""
+    it comes within ``margin`` (the deepest penetration still simulated) of the ball. Zero when no union
+    primitive reaches the ball, which makes it the cluster broad phase too."""
     mask = int(0)
+    solid = int(0)
     for i in range(shape.count):
         di = sdf_primitive(shape, i, c)
         reach = radius
@@ -179,6 +181,10 @@ def sdf_relevant_mask(shape: SdfShape, c: wp.vec3, radius: float, margin: float)
             reach = radius + margin
         if di < reach:
             mask = mask | (1 << i)
+            if shape.prim_op[i] == OP_UNION:
+                solid = 1
+    if solid == 0:  # no solid reaches the ball: nothing in it can penetrate, the broad phase skips it
+        return 0
     return mask
 
 

@@ -115,9 +115,8 @@ def frame_kernel(
             # active samples against the passive solid (normal: out of the passive part)
             for c in range(active_samples.clusters):
                 cc = p + R * active_samples.center[c]
-                rc = active_samples.radius[c]
-                if sdf_eval(passive, cc) < rc:
-                    mask = sdf_relevant_mask(passive, cc, rc, prm.max_penetration)
+                mask = sdf_relevant_mask(passive, cc, active_samples.radius[c], prm.max_penetration)
+                if mask != 0:
                     for i in range(active_samples.start[c], active_samples.start[c + 1]):
                         r = R * active_samples.points[i]
                         x = p + r
@@ -133,9 +132,8 @@ def frame_kernel(
             Rt = wp.transpose(R)
             for c in range(passive_samples.clusters):
                 ca = Rt * (passive_samples.center[c] - p)
-                rc = passive_samples.radius[c]
-                if sdf_eval(active, ca) < rc:
-                    mask = sdf_relevant_mask(active, ca, rc, prm.max_penetration)
+                mask = sdf_relevant_mask(active, ca, passive_samples.radius[c], prm.max_penetration)
+                if mask != 0:
                     for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
                         e = passive_samples.points[i]
                         ea = Rt * (e - p)
