@@ -89,14 +89,17 @@ class Part:
     _shapes: dict = field(default_factory=dict, repr=False)  # SdfShape per device, built once
 
     @staticmethod
-    def from_primitives(name: str, primitives: list[Primitive], spacing: float) -> "Part":
-        """Build a part from primitives; ``spacing`` (m) is the contact sample spacing."""
+    def from_primitives(name: str, primitives: list[Primitive], spacing: float,
+                        face_spacing: float | None = None) -> "Part":
+        """Build a part from primitives. Samples: sharp edges every ``spacing / 2`` (m), faces every
+        ``face_spacing`` (default ``spacing``)."""
         part = Part(name=name, mesh=csg(list(primitives)), primitives=list(primitives))
-        part._sample(spacing)
+        part._sample(spacing, face_spacing)
         return part
 
     @staticmethod
-    def from_mesh_file(name: str, path: str, spacing: float, grid_resolution: float, scale: float = 1.0) -> "Part":
+    def from_mesh_file(name: str, path: str, spacing: float, grid_resolution: float, scale: float = 1.0,
+                       face_spacing: float | None = None) -> "Part":
         """Load an STL/OBJ/PLY mesh (units: m after ``scale``) as a part with a sampled SDF grid."""
         if not os.path.isfile(path):
             raise FileNotFoundError(f"mesh file for part {name!r} not found: {path}")
@@ -114,21 +117,22 @@ class Part:
         if grid_resolution <= 0.0:
             raise ValueError(f"grid_resolution must be > 0 m, got {grid_resolution}")
         part = Part(name=name, mesh=mesh, grid_resolution=grid_resolution)
-        part._sample(spacing)
+        part._sample(spacing, face_spacing)
         return part
 
     # ------------------------------------------------------------------ sampling
-    def _sample(self, spacing: float) -> None:
-        if spacing <= 0.0:
-            raise ValueError(f"sample spacing must be > 0 m, got {spacing}")
+    def _sample(self, spacing: float, face_spacing: float | None) -> None:
+        face_spacing = spacing if face_spacing is None else face_spacing
+        if spacing <= 0.0 or face_spacing <= 0.0:
+            raise ValueError(f"sample spacings must be > 0 m, got {spacing} (edges) and {face_spacing} (faces)")
         rng = np.random.default_rng(0)  # geometry is part of the task, not of the run's seed
-        count = int(np.ceil(self.mesh.area / spacing**2 * 1.3))
+        count = int(np.ceil(self.mesh.area / face_spacing**2 * 1.3))
         # Poisson-disc rejection always returns fewer than `count` points; trimesh warns about it
         log = logging.getLogger("trimesh")
         level = log.level
         log.setLevel(logging.ERROR)
         try:
-            pts, _ = trimesh.sample.sample_surface_even(self.mesh, count, radius=0.8 * spacing, seed=rng)
+            pts, _ = trimesh.sample.sample_surface_even(self.mesh, count, radius=0.8 * face_spacing, seed=rng)
         finally:
             log.setLevel(level)
         self.surface_points = np.asarray(pts, dtype=np.float64)

@@ -131,6 +131,9 @@ def frame_kernel(
             # passive edge samples against the active solid (normal: into the active part's outside, negated)
             Rt = wp.transpose(R)
             for c in range(passive_samples.clusters):
+                # cheap sphere-sphere test first: most of the passive part's edges are far from the active part
+                if wp.length(passive_samples.center[c] - centre) > prm.bound_radius + passive_samples.radius[c]:
+                    continue
                 ca = Rt * (passive_samples.center[c] - p)
                 mask = sdf_relevant_mask(active, ca, passive_samples.radius[c], prm.max_penetration)
                 if mask != 0:

@@ -39,6 +39,7 @@ def peg_in_hole(
     hole_depth: float = 0.02,
     plate_width: float = 0.04,
     spacing: float = 0.001,
+    face_spacing: float = 0.003,
     sim: dict | None = None,
     start: dict | None = None,
 ) -> AssemblyTask:
@@ -46,7 +47,9 @@ def peg_in_hole(
 
     ``size`` picks an IndustReal pair (peg and hole width, overriding ``peg_width``/``clearance``);
     ``size=None`` uses ``peg_width`` and the diametral ``clearance`` (m). A is at the peg's centre;
-    at the goal the peg's bottom rests on the hole's bottom (a hard stop at ``x = 0``).
+    at the goal the peg's bottom rests on the hole's bottom (a hard stop at ``x = 0``). Edges (rims)
+    carry samples every ``spacing / 2``, faces every ``face_spacing``: the contacts that matter here
+    (rim on wall, two-point jams, rim on bottom) are edge contacts, and sparse face samples halve the cost.
     """
     if shape not in ("round", "square"):
         raise ValueError(f"peg shape must be 'round' or 'square', got {shape!r}")
@@ -73,8 +76,8 @@ def peg_in_hole(
     offset = peg_length / 2 - hole_depth  # goal position of the peg's centre in the plate frame
     plate = replace(plate, pos=(0.0, 0.0, plate.pos[2] - offset))
     cutter = replace(cutter, pos=(0.0, 0.0, cutter.pos[2] - offset))
-    passive = Part.from_primitives("plate", [plate, cutter], spacing)
-    active = Part.from_primitives("peg", [peg], spacing)
+    passive = Part.from_primitives("plate", [plate, cutter], spacing, face_spacing)
+    active = Part.from_primitives("peg", [peg], spacing, face_spacing)
     entry = hole_depth  # z of A when the peg's bottom is at the hole's entry
     sampler = StartSampler(nominal=(0.0, 0.0, entry + 0.002), position_range=(0.001, 0.001, 0.0015),
                            tilt_max=math.radians(4.0), yaw_max=math.radians(10.0))
@@ -87,8 +90,8 @@ def peg_in_hole(
     )
 
 
-def toy_brick(clearance: float = 2.0e-4, spacing: float = 0.0015, sim: dict | None = None,
-              start: dict | None = None) -> AssemblyTask:
+def toy_brick(clearance: float = 2.0e-4, spacing: float = 0.0015, face_spacing: float = 0.004,
+              sim: dict | None = None, start: dict | None = None) -> AssemblyTask:
     """The thesis' toy assembly (Fig. 3.1/3.2/3.7): a block with a tongue into a pocket under a lip.
 
     The pocket is closed by side walls (y), a back wall with an overhanging lip (x < 0) and a low front
@@ -116,8 +119,8 @@ def toy_brick(clearance: float = 2.0e-4, spacing: float = 0.0015, sim: dict | No
         Primitive("box", (24 * mm, width, 10 * mm), (0.0, 0.0, 0.0)),  # body x in [-12, 12], z in [-5, 5]
         Primitive("box", (6 * mm, width, 4 * mm), (-15 * mm, 0.0, -3 * mm)),  # tongue, top at z = -1 mm
     ]
-    passive = Part.from_primitives("brick_base", passive_prims, spacing)
-    active = Part.from_primitives("brick_top", active_prims, spacing)
+    passive = Part.from_primitives("brick_base", passive_prims, spacing, face_spacing)
+    active = Part.from_primitives("brick_top", active_prims, spacing, face_spacing)
     sampler = StartSampler(nominal=(0.035, 0.0, 0.010), position_range=(0.006, 0.003, 0.003),
                            tilt_max=math.radians(12.0), tilt_min=0.0, yaw_max=math.radians(6.0))
     if start:
