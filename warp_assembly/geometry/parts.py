@@ -224,8 +224,11 @@ class Part:
 
 
 def _sample_sharp_edges(mesh: trimesh.Trimesh, spacing: float, angle_deg: float = 30.0) -> np.ndarray:
-    angles = mesh.face_adjacency_angles
-    edges = mesh.face_adjacency_edges[angles > np.radians(angle_deg)]
+    """(E, 3) points every ``spacing`` (m) along the mesh's convex edges sharper than ``angle_deg``."""
+    # only convex edges: a concave (inside) edge can never poke into the other part, whose own convex
+    # features and faces already sample that contact
+    sharp = (mesh.face_adjacency_angles > np.radians(angle_deg)) & mesh.face_adjacency_convex
+    edges = mesh.face_adjacency_edges[sharp]
     if len(edges) == 0:
         return np.zeros((0, 3))
     a = mesh.vertices[edges[:, 0]]
