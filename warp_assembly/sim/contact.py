@@ -24,6 +24,29 @@ def skew(r: wp.vec3) -> wp.mat33:
 
 
 @wp.func
+def contact_coefficients(
+    d: float,
+    n: wp.vec3,
+    w_prev: wp.vec3,
+    h: float,
+    k_p: float,
+    k_d: float,
+    ramp_depth: float,
+    mu: float,
+    c_stick: float,
+    slip_velocity: float,
+) -> wp.vec2:
+    """``(c_n, c_t)`` of one penetrating point: ``K = c_n n n^T + c_t (I - n n^T)`` (module docstring)."""
+    ramp = wp.min(d / ramp_depth, 1.0)
+    c_n = k_p * h + k_d * ramp
+    vn_prev = wp.dot(w_prev, n)
+    lam = k_p * d + k_d * ramp * wp.max(-vn_prev, 0.0)
+    wt = w_prev - vn_prev * n
+    c_t = wp.min(c_stick, mu * lam / wp.max(wp.length(wt), slip_velocity))
+    return wp.vec2(c_n, c_t)
+
+
+@wp.func
 def contact_stiffness(
     d: float,
     n: wp.vec3,
@@ -37,14 +60,9 @@ def contact_stiffness(
     slip_velocity: float,
 ) -> wp.mat33:
     """The 3x3 contact damping ``K`` of one penetrating point (see module docstring)."""
-    ramp = wp.min(d / ramp_depth, 1.0)
-    c_n = k_p * h + k_d * ramp
-    vn_prev = wp.dot(w_prev, n)
-    lam = k_p * d + k_d * ramp * wp.max(-vn_prev, 0.0)
-    wt = w_prev - vn_prev * n
-    c_t = wp.min(c_stick, mu * lam / wp.max(wp.length(wt), slip_velocity))
+    c = contact_coefficients(d, n, w_prev, h, k_p, k_d, ramp_depth, mu, c_stick, slip_velocity)
     nn = wp.outer(n, n)
-    return c_n * nn + c_t * (wp.identity(n=3, dtype=float) - nn)
+    return c[0] * nn + c[1] * (wp.identity(n=3, dtype=float) - nn)
 
 
 @wp.func
@@ -88,13 +106,22 @@ def base_system(mass: float, I_world: wp.mat33, d_lin: float, d_rot: float, h: f
 @wp.func
 def add_point_contact(s: ImplicitSystem, d: float, n: wp.vec3, r: wp.vec3, w_prev: wp.vec3, h: float, k_p: float,
                       k_d: float, ramp_depth: float, mu: float, c_stick: float, slip_velocity: float) -> ImplicitSystem:
-    """``s`` plus one penetrating sample's ``J^T K J`` and ``J^T k_p d n`` (module docstring)."""
-    K = contact_stiffness(d, n, w_prev, h, k_p, k_d, ramp_depth, mu, c_stick, slip_velocity)
+    """``s`` plus one penetrating sample's ``J^T K J`` and ``J^T k_p d n`` (module docstring).
+
+    With ``K = c_t I + (c_n - c_t) n n^T`` and ``m = r x n`` the blocks are rank-one updates of closed
+    forms: ``K``, ``-K [r]x = -c_t [r]x + (c_n - c_t) n m^T`` and
+    ``-[r]x K [r]x = c_t (|r|^2 I - r r^T) + (c_n - c_t) m m^T`` (no 3x3 products on the hot path).
+    """
+    c = contact_coefficients(d, n, w_prev, h, k_p, k_d, ramp_depth, mu, c_stick, slip_velocity)
+    ct = c[1]
+    dc = c[0] - c[1]
+    eye = wp.identity(n=3, dtype=float)
+    m = wp.cross(r, n)
     fk = n * (k_p * d)
     out = ImplicitSystem()
-    out.P = s.P + K
-    out.Q = s.Q + block_top_right(K, r)
-    out.R = s.R + block_bottom_right(K, r)
+    out.P = s.P + ct * eye + dc * wp.outer(n, n)
+    out.Q = s.Q - ct * skew(r) + dc * wp.outer(n, m)
+    out.R = s.R + ct * (wp.dot(r, r) * eye - wp.outer(r, r)) + dc * wp.outer(m, m)
     out.b1 = s.b1 + fk
     out.b2 = s.b2 + wp.cross(r, fk)
     return out
