@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import torch
 
 from fdcc_batched import load_robot
@@ -100,3 +101,38 @@ def test_bounded_joint_velocities_when_pulled_through_a_singularity():
             assert float(torch.diff(qd, dim=0).abs().max()) < 1.0  # smooth: < 1 rad/s change per cycle
     assert peaks["fd"] < 6.0
     assert peaks["ji"] > 10 * peaks["fd"]
+
+
+def test_stability_theory_matches_the_analytic_delay_loop():
+    """Ideal servo, no contact damping: z_{k+1} = z_k - a z_{k-1} is stable iff a = g k < 1."""
+    from fdcc_batched.plant.stability import cycle_matrix, theory_gain_limit
+
+    fast = ServoConfig(bandwidth_hz=200.0, damping_ratio=1.0, substeps=40, latency_cycles=1)
+    for k in (1e3, 1e5):
+        assert abs(theory_gain_limit(k, 0.0, 1 / 125, fast) * k - 1.0) < 5e-3
+    slow = ServoConfig(bandwidth_hz=20.0, substeps=4, latency_cycles=1)
+    a_damped = theory_gain_limit(1e3, 50.0, 1 / 125, slow) * 1e3
+    assert a_damped < 0.5  # contact damping (c / T >> k) dominates a soft surface
+    A = cycle_matrix(0.5 / 1e4, 1e4, 0.0, 1 / 125, fast)
+    assert abs(np.abs(np.linalg.eigvals(A)).max() - math.sqrt(0.5)) < 0.02  # |z| = sqrt(a) for z^2 - z + a
+
+
+def test_stability_classification_of_synthetic_traces():
+    from fdcc_batched.plant.stability import CLASSES, classify, largest_stable
+
+    T = 400
+    t = np.arange(T)[:, None]
+    settle = 10.0 * (1 - np.exp(-t / 20.0))
+    slow = 10.0 * (1 - np.exp(-t / 2000.0))
+    ring = 10.0 + 8.0 * np.sin(2.1 * t)
+    bounce = np.where(t % 6 < 3, 25.0, 0.0)
+    runaway = 10.0 + 0.5 * t
+    f = np.concatenate([settle, slow, ring, bounce, runaway, np.zeros((T, 1))], axis=1)
+    gap = np.where(f > 0, -1e-4, 1e-4)
+    gap[:, :3] = -1e-4
+    gap[:, 4] = -1e-4
+    cls = classify(f, gap, target=10.0, tol=1.0, window=100)
+    assert [CLASSES[c] for c in cls] == ["stable", "settling", "unstable", "unstable", "unstable",
+                                         "no_contact"]
+    grid = np.array([[3], [1], [0], [0], [2], [0]])  # ascending gains: no contact, settling, stable x2, unstable, stable
+    assert largest_stable(grid, np.arange(6.0))[0] == 3.0

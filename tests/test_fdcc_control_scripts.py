@@ -14,7 +14,7 @@ SCRIPTS = {
     "exp_fig5_17_singularity.py": ("fig5_17.png", "joints.csv"),
     "exp_fig5_18_sliding.py": ("fig5_18.png", "forces.csv"),
     "exp_fig5_19_compliance.py": ("fig5_19.png", "compliance.csv"),
-    "exp_stability_map.py": ("stability_map.png", "stability.csv"),
+    "exp_stability_map.py": ("stability_map.png", "stability.csv", "classes.csv"),
 }
 
 

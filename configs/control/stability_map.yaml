@@ -9,15 +9,15 @@ stiffness_range: [1.0e3, 1.0e6]         # [N/m] effective contact stiffness (sur
 n_stiffness: 40
 gain_range: [1.0e-3, 10.0]              # K_P of f_c = K_P f_n (eq. 4.8), log-spaced
 n_gains: 50
-duration: 2.0          # [s] per rate
+duration: 4.0          # [s] per rate (low gains need many cycles to reach the surface and settle)
 target_force: 10.0     # [N] pressing down (f_n = f^d - f, eq. 4.10)
 start_gap: 0.0005      # [m]
 dt: 0.01               # [s] virtual time step
 servo: {bandwidth_hz: 20.0, damping_ratio: 1.0, substeps: 4, latency_cycles: 1}
 force_noise: 0.1
-stable_std: 1.0        # [N] force std over the last quarter below this (and peak < 3 f_d) counts as stable
-stable_error: 2.0      # [N] |mean - target| below this counts as converged
-smoke: false           # true: 4 x 5 grid, 0.3 s, two rates
+settle_tol: 1.0        # [N] |f - f_d| below this over the whole settle window counts as stable
+settle_window: 0.5     # [s] the final part of the run that is judged
+smoke: false           # true: 6 x 4 grid, 0.3 s, two rates
 hydra:
   run:
     dir: outputs/exp_stability_map/${now:%Y-%m-%d_%H-%M-%S}
