@@ -61,9 +61,9 @@ def make_samples(points: np.ndarray, cell: float, device: str) -> Samples:
 
 
 def default_cluster_cell(task: AssemblyTask) -> float:
-    """Broad-phase cell edge (m): 1/6 of the active part's largest extent (measured fastest on
-    peg-in-hole: fewer, larger clusters beat tighter culling)."""
-    return max(float(np.max(task.active.mesh.extents)) / 6.0, 1e-4)
+    """Broad-phase cell edge (m): 1/4 of the active part's largest extent (measured fastest on
+    peg-in-hole and the toy brick with sparse face samples: fewer, larger clusters beat tighter culling)."""
+    return max(float(np.max(task.active.mesh.extents)) / 4.0, 1e-4)
 
 
 def step_params(p: SimParams, active: Part) -> StepParams:
