@@ -19,7 +19,27 @@ from omegaconf import DictConfig, OmegaConf
 from skill_model import ModelConfig, TrainConfig, budget_for_k, count_parameters, time_to_plateau, train, units_for_budget
 from skill_model.features import n_inputs, parse_features
 from skill_model.io import atomic_write_text
-from warp_assembly.dataset import load_demos
+from warp_assembly.dataset import DemoDataset, load_demos
+
+
+def select_demos(data: DemoDataset, train_mask: str, valid_mask: str) -> tuple[list, list]:
+    """``(train demos, held-out demos)`` of a dataset by filter keys.
+
+    ``train_mask`` is one filter key or a union ``"q0_q1+q1_q2"``; demos of ``valid_mask`` are always
+    removed from it, so that the quartile masks (computed over both splits) never leak held-out demos.
+    """
+    names = [m.strip() for m in train_mask.split("+")]
+    for name in [*names, valid_mask]:
+        if name not in data.masks:
+            raise ValueError(f"no filter key {name!r} in the dataset; it has {sorted(data.masks)}")
+    held_out = set(data.masks[valid_mask])
+    chosen = set().union(*(data.masks[n] for n in names)) - held_out
+    train_demos = [d for k, d in zip(data.keys, data.demos) if k in chosen]
+    valid_demos = [d for k, d in zip(data.keys, data.demos) if k in held_out]
+    if not train_demos or not valid_demos:
+        raise ValueError(f"train mask {train_mask!r} minus {valid_mask!r} leaves {len(train_demos)} demos and "
+                         f"{valid_mask!r} has {len(valid_demos)}; both must be non-empty")
+    return train_demos, valid_demos
 
 
 @hydra.main(config_path="../configs", config_name="train_skill", version_base=None)
@@ -34,9 +54,8 @@ def main(cfg: DictConfig) -> None:
                             dropout=sk.dropout, sigma_floor=sk.sigma_floor, stride=sk.stride)
     train_cfg = TrainConfig(**OmegaConf.to_container(cfg.train), seed=int(cfg.seed), device=str(cfg.device))
     dataset = Path(hydra.utils.to_absolute_path(cfg.dataset))
-    train_set = load_demos(dataset, mask=cfg.train_mask)
-    valid_set = load_demos(dataset, mask=cfg.valid_mask)
-    result = train(model_cfg, train_set.demos, valid_set.demos, train_cfg, out_dir, resume=bool(cfg.resume),
+    train_demos, valid_demos = select_demos(load_demos(dataset), str(cfg.train_mask), str(cfg.valid_mask))
+    result = train(model_cfg, train_demos, valid_demos, train_cfg, out_dir, resume=bool(cfg.resume),
                    progress=bool(cfg.progress))
     curve = result.curve
     trained = [r for r in curve if r["iteration"] > 0]
@@ -44,8 +63,9 @@ def main(cfg: DictConfig) -> None:
     wall = curve[-1]["wall_s"]
     results = {
         "dataset": str(dataset),
-        "train_demos": len(train_set.demos),
-        "valid_demos": len(valid_set.demos),
+        "train_mask": str(cfg.train_mask),
+        "train_demos": len(train_demos),
+        "valid_demos": len(valid_demos),
         "model": model_cfg.to_dict(),
         "parameters": count_parameters(sk.cell, sk.head, model_cfg.n_inputs, units, sk.k),
         "memory": train_cfg.memory,

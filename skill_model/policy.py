@@ -23,7 +23,10 @@ class SkillPolicy:
 
     Modes: ``"sample"`` draws from the mixture (categorical over α, then Gaussian), ``"mean"`` returns the
     least-squares estimate ``Σ α_i μ_i``, ``"low_noise"`` samples with σ scaled by ``noise_scale``.
-    The predicted wrench is multiplied by ``strength`` (the "default strength" of section 3.2.3).
+    The predicted wrench is multiplied by ``strength`` (the "default strength" of section 3.2.3); the
+    wrench fed back as ``f_h_prev`` is divided by it again before it enters the network, because the
+    model was trained on unscaled wrenches: fed back as applied, ``strength > 1`` compounds every step
+    (``f_{t+1} ≈ strength · f_t``) and the wrench runs away to the device limit.
     Random draws come from a ``torch.Generator`` seeded with ``seed`` on ``device``.
     """
 
@@ -42,6 +45,8 @@ class SkillPolicy:
             raise ValueError(f"mode must be one of {MODES}; got {mode!r}")
         if num_worlds < 1 or hold < 1:
             raise ValueError(f"num_worlds and hold must be >= 1; got {num_worlds}, {hold}")
+        if not strength > 0:
+            raise ValueError(f"strength must be > 0; got {strength}")
         self.device = torch.device(device) if device is not None else next(model.parameters()).device
         self.model = model.to(self.device).eval()
         self.num_worlds, self.mode, self.hold = num_worlds, mode, hold
@@ -93,7 +98,7 @@ class SkillPolicy:
         ``f_h_prev (B, 6)`` the wrench applied in the previous frame, all in the frames the model was
         trained in (section 3.4.1), on the policy's device.
         """
-        rows = self._rows(x, x_dot, f_h_prev)
+        rows = self._rows(x, x_dot, f_h_prev / self.strength)
         if self._frame % self.hold in self._phases:
             due = self._age % self.hold == 0
             params, state = self.model(self.model.standardise_inputs(rows).unsqueeze(1), self._state)

@@ -97,7 +97,8 @@ def test_sampling_modes_strength_and_seeding(demos):
     s1 = SkillPolicy(model, 2000, mode="sample", seed=3).act(x, xd, f)
     s2 = SkillPolicy(model, 2000, mode="sample", seed=3).act(x, xd, f)
     low = SkillPolicy(model, 2000, mode="low_noise", noise_scale=0.0, seed=3).act(x, xd, f)
-    strong = SkillPolicy(model, 2000, mode="mean", strength=1.5).act(x, xd, f)
+    # the applied (scaled) wrench is fed back; the network must see it unscaled, as in training
+    strong = SkillPolicy(model, 2000, mode="mean", strength=1.5).act(x, xd, 1.5 * f)
     torch.testing.assert_close(s1, s2)  # same seed, same draws
     torch.testing.assert_close(strong, 1.5 * mean)
     # sampling scatters around the least-squares estimate; noise-free sampling lands on kernel centres

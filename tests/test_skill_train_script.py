@@ -54,3 +54,18 @@ def test_train_skill_script_memoryless_baseline(tmp_path):
     _write_tiny_dataset(data)
     out = _run(tmp_path / "run", data, "skill=mlp_mdn", "train.iterations=10")  # the config sets N = 0
     assert out["model"]["cell"] == "mlp" and out["memory"] == 0
+
+
+def test_select_demos_unions_masks_and_never_trains_on_held_out_demos(tmp_path):
+    from scripts.train_skill import select_demos
+
+    data = tmp_path / "tiny.hdf5"
+    _write_tiny_dataset(data)
+    ds = dataset.load_demos(data)
+    by_key = dict(zip(ds.keys, ds.demos))
+    train, valid = select_demos(ds, "q0_q1+q3_inf", "valid")
+    expected = (set(ds.masks["q0_q1"]) | set(ds.masks["q3_inf"])) - set(ds.masks["valid"])
+    assert {id(d) for d in train} == {id(by_key[k]) for k in expected}
+    assert {id(d) for d in valid} == {id(by_key[k]) for k in ds.masks["valid"]}
+    with pytest.raises(ValueError, match="no filter key 'q9'"):
+        select_demos(ds, "q0_q1+q9", "valid")
