@@ -8,4 +8,5 @@ budget_exceptions: {1: 50000, 2: 30000}   # Fig. 5.4: k = 1 and 2 needed bigger 
 features: x,x_dot,f_h  # x | x_dot | x,x_dot | x,x_dot,f_h (section 5.1.5)
 dropout: 0.1           # on the encoding, section 5.1.3
 sigma_floor: 1.0e-3    # sigma = sigma_floor + exp(z), standardised units
-stride: 1              # recorded steps per network step
+stride: 10             # recorded steps per network step: the skill ticks at 10 Hz on 100 Hz data (section 3.3.5,
+                       # 5-20 Hz); at stride 1 it learns f_h_{t+1} ≈ f_h_t and sits in its pause mode in closed loop

@@ -7,6 +7,7 @@ train:
   checkpoint_interval: 5
   eval_samples: 32
 skill:
+  stride: 1            # the smoke datasets' demos are shorter than N = 25 network steps at stride 10
   param_budget: 3000
   budget_exceptions: {}
 eval:
