@@ -14,6 +14,7 @@ import argparse
 import json
 import statistics
 import time
+from dataclasses import replace
 
 import torch
 from omegaconf import OmegaConf
@@ -31,6 +32,8 @@ def load_task(name: str):
 
 
 def measure(task, cfg, worlds: int, frames: int, repeats: int, threads: int | None) -> dict:
+    if cfg.get("bench_start_nominal") is not None:  # start close to the contacts (long approaches)
+        task.start = replace(task.start, nominal=tuple(cfg.bench_start_nominal))
     sim = AssemblySim(task, worlds, threads=threads)
     state = sim.reset(task.sample_start_poses(worlds, torch.Generator().manual_seed(0)))
     axis = None if cfg.strategy_axis is None else tuple(cfg.strategy_axis)

@@ -195,9 +195,10 @@ def mesh_pair(passive_mesh: str, active_mesh: str, goal_pose=(0, 0, 0, 1, 0, 0, 
     active = Part.from_mesh_file("active", active_mesh, spacing, grid_resolution, scale)
     passive = _transformed(passive, T_O_passive)
     active = _transformed(active, T_A_active)
+    # a default approach along +z from above the goal; real pairs set `start` (nominal, ranges) in their config
     extent = float(np.max(active.mesh.extents))
-    sampler = StartSampler(nominal=(0.0, 0.0, 0.3 * extent), position_range=(0.02 * extent,) * 3,
-                           tilt_max=math.radians(3.0))
+    sampler = StartSampler(nominal=(0.0, 0.0, 0.5 * extent), position_range=(0.01 * extent,) * 3,
+                           tilt_max=math.radians(2.0))
     if start:
         sampler = replace(sampler, **start)
     return AssemblyTask(name="mesh_pair", passive=passive, active=active, sim_params=SimParams(**(sim or {})),
