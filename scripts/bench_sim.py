@@ -14,7 +14,6 @@ import argparse
 import json
 import statistics
 import time
-from dataclasses import replace
 
 import torch
 from omegaconf import OmegaConf
@@ -32,8 +31,6 @@ def load_task(name: str):
 
 
 def measure(task, cfg, worlds: int, frames: int, repeats: int, threads: int | None) -> dict:
-    if cfg.get("bench_start_nominal") is not None:  # start close to the contacts (long approaches)
-        task.start = replace(task.start, nominal=tuple(cfg.bench_start_nominal))
     sim = AssemblySim(task, worlds, threads=threads)
     state = sim.reset(task.sample_start_poses(worlds, torch.Generator().manual_seed(0)))
     axis = None if cfg.strategy_axis is None else tuple(cfg.strategy_axis)
@@ -42,7 +39,7 @@ def measure(task, cfg, worlds: int, frames: int, repeats: int, threads: int | No
     def wrench(s):
         return push_wrench(s.x, 20.0, axis, 2e4, aim) + wiggle_torque(sim.time, worlds, 0.5, 2.0)
 
-    for _ in range(400):  # into contact
+    for _ in range(600):  # into contact
         state = sim.step(wrench(state))
         if (state.contacts > 0).float().mean() > 0.98:
             break

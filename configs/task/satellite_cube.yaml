@@ -5,4 +5,3 @@ kwargs:
   spacing: 0.02
 strategy_axis: [-1.0, 0.0, 0.0]
 aim_point: [-0.2, 0.0, 0.0]   # m in A: the point a person lines up (the tip)
-bench_start_nominal: [0.02, 0.0, 0.0]   # scripts/bench_sim.py: start 20 mm out so every world is in contact

@@ -131,8 +131,8 @@ def toy_brick(clearance: float = 2.0e-4, spacing: float = 0.0015, face_spacing: 
     )
 
 
-def satellite_cube(clearance: float = 4.0e-3, spacing: float = 0.02, sim: dict | None = None,
-                   start: dict | None = None) -> AssemblyTask:
+def satellite_cube(clearance: float = 4.0e-3, spacing: float = 0.02, face_spacing: float = 0.05,
+                   sim: dict | None = None, start: dict | None = None) -> AssemblyTask:
     """Section 5.3.1: a 400 mm cube into the middle slot of a rack of five blocks, along -x.
 
     The rack: blocks left (+y), right (-y), below (-z), above (+z) and behind (-x) the slot, each with a
@@ -160,12 +160,13 @@ def satellite_cube(clearance: float = 4.0e-3, spacing: float = 0.02, sim: dict |
         pos = [0.0, 0.0, 0.0]
         pos[axis] = sign * (L / 2 + t / 2)
         active_prims.append(Primitive("cylinder", (rp, t), tuple(pos), _axis_quat(axis)))
-    passive = Part.from_primitives("rack", passive_prims, spacing)
-    active = Part.from_primitives("cube", active_prims, spacing)
+    passive = Part.from_primitives("rack", passive_prims, spacing, face_spacing)
+    active = Part.from_primitives("cube", active_prims, spacing, face_spacing)
     params = dict(mass=10.0, inertia=(0.27, 0.27, 0.27), d_lin=2000.0, d_rot=300.0, k_p=1.0e5,
                   max_penetration=0.01, success_tolerance=0.002)
     params.update(sim or {})
-    sampler = StartSampler(nominal=(0.30, 0.0, 0.0), position_range=(0.05, 0.01, 0.01),
+    # the cube's front face 5-35 mm before the slot's mouth (x = 200 mm), off-centre and tilted
+    sampler = StartSampler(nominal=(0.42, 0.0, 0.0), position_range=(0.015, 0.01, 0.01),
                            tilt_max=math.radians(4.0), yaw_max=math.radians(4.0))
     if start:
         sampler = replace(sampler, **start)
