@@ -32,7 +32,7 @@ if __package__ in (None, ""):
 from skill_model import SkillPolicy
 from skill_model.checkpoint import load_skill_model
 from skill_model.evaluation import evaluate, fixed_start, heldout_starts, plot_boxplots
-from skill_model.io import atomic_write_text
+from warp_assembly.atomic_io import atomic_write_text
 from warp_assembly.tasks.library import make_task
 from warp_assembly.viz.rerun_log import record_batch
 

@@ -8,7 +8,7 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from skill_model.io import atomic_write, atomic_write_text
+from warp_assembly.atomic_io import atomic_write, atomic_write_text
 
 COLUMNS = ("iteration", "train_loss", "eval_loss", "eval_mse", "wall_s")
 

@@ -12,8 +12,6 @@ longest limit gives every shorter limit (12 s and 20 s in the thesis).
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Protocol, Sequence
@@ -22,6 +20,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from warp_assembly.atomic_io import atomic_write
 from warp_assembly.sim import AssemblySim
 from warp_assembly.sim.simulator import STATUS_NAMES
 from warp_assembly.tasks.base import AssemblyTask
@@ -254,11 +253,10 @@ def plot_boxplots(results: dict[str, EvalResult], limit_s: float, path: str, tit
     draw_boxplots(ax, results, limit_s)
     ax.set_title(title or f"goal distance after {limit_s:g} s")
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=os.path.dirname(os.path.abspath(path)))
-    os.close(fd)
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    finally:
+        plt.close(fig)
     return path
 
 

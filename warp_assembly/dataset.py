@@ -31,7 +31,6 @@ import dataclasses
 import json
 import os
 import re
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +38,8 @@ from typing import Any
 
 import h5py
 import numpy as np
+
+from warp_assembly.atomic_io import atomic_write
 
 OBS_DIMS = {"x": 7, "x_dot": 6, "f_h": 6}
 QUALITY_MASKS = ("q0_q1", "q1_q2", "q2_q3", "q3_inf")
@@ -178,10 +179,7 @@ def write_demos(
     valid = _draw_valid(new_keys, old_valid, valid_fraction, seed, first_new, n_total=len(keys))
     durations = np.array(old_durations + [d.meta["duration_s"] for d in checked])
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    def write(tmp: str) -> None:
         with h5py.File(tmp, "w") as dst:
             data = dst.create_group("data")
             total = 0
@@ -196,13 +194,8 @@ def write_demos(
             data.attrs["total"] = np.int64(total)
             data.attrs["env_args"] = json.dumps(env_args, sort_keys=True)
             _write_masks(dst, keys, valid, durations)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    atomic_write(path, write)
 
 
 def load_demos(path: str | os.PathLike, mask: str | None = None) -> DemoDataset:
