@@ -126,7 +126,7 @@ def plot_durations(ds, q, path):
 
 
 def plot_by_order(ds, window, path):
-    order = np.array([d.meta["order"] for d in ds.demos])
+    order = analysis.creation_order(ds)
     dur = ds.durations()[np.argsort(order)]
     order = np.sort(order)
     fig, ax = plt.subplots(figsize=(8, 4))

@@ -132,3 +132,16 @@ def test_script_writes_every_figure_and_the_summary(dataset_path, tmp_path):
     assert res["same_start_exact"] is True and res["same_start_demos"] == ["demo_0", "demo_14", "demo_15", "demo_16"]
     assert res["dataset_size_mb"] == pytest.approx(dataset_path.stat().st_size / 2**20)
     assert 0 < res["frames_within_max_distance"] <= res["frames"]
+
+
+def test_creation_order_uses_trial_index_over_write_order(tmp_path):
+    rng = np.random.default_rng(5)
+    demos = [synthetic_demo(i, rng) for i in range(4)]
+    for d, trial in zip(demos, [3, 0, 2, 1]):  # written as they finished, not as they started
+        d.meta["trial"] = trial
+    write_demos(tmp_path / "d.hdf5", demos, ENV)
+    ds = load_demos(tmp_path / "d.hdf5")
+    assert analysis.creation_order(ds).tolist() == [3, 0, 2, 1]
+    del demos[0].meta["trial"]
+    write_demos(tmp_path / "e.hdf5", demos, ENV, append=False)
+    assert analysis.creation_order(load_demos(tmp_path / "e.hdf5")).tolist() == [0, 1, 2, 3]

@@ -177,6 +177,19 @@ def duration_trend(durations: np.ndarray, order: np.ndarray) -> dict:
             "last_quarter_mean_s": float(by_order[-q:].mean())}  # fmt: skip
 
 
+def creation_order(ds: DemoDataset) -> np.ndarray:
+    """``(N,)`` order in which the demonstrations were *started* (Fig. 5.2's axis).
+
+    Batched recorders finish fast trials first, so the write order (``meta["order"]``) sorts by
+    completion and makes durations seem to grow over a session; the trial index they store
+    (``meta["trial"]``) is used when every demo has one.
+    """
+    trials = [d.meta.get("trial") for d in ds.demos]
+    if all(t is not None for t in trials):
+        return np.asarray(trials, dtype=np.int64)
+    return np.asarray([d.meta["order"] for d in ds.demos], dtype=np.int64)
+
+
 def running_mean(values: np.ndarray, window: int) -> np.ndarray:
     """``(N,)`` mean over the trailing ``window`` values (fewer at the start)."""
     values = np.asarray(values, dtype=np.float64)
@@ -205,7 +218,7 @@ def summary(ds: DemoDataset) -> dict:
         "masks": {name: len(keys) for name, keys in sorted(ds.masks.items())},
     }  # fmt: skip
     if len(ds.demos) >= 2:
-        out["duration_trend"] = duration_trend(durations, np.array([d.meta["order"] for d in ds.demos]))
+        out["duration_trend"] = duration_trend(durations, creation_order(ds))
     missing = [m for m in QUALITY_MASKS if m not in ds.masks]
     if missing:
         out["missing_masks"] = missing
