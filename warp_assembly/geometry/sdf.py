@@ -242,14 +242,7 @@ def sdf_eval_normal(shape: SdfShape, p: wp.vec3, eps: float) -> wp.vec4:
 @wp.func
 def sdf_eval(shape: SdfShape, p: wp.vec3) -> float:
     """Signed distance of point ``p`` (part frame, m) to the part: negative inside."""
-    d = SDF_FAR
-    for i in range(shape.count):
-        di = sdf_primitive(shape, i, p)
-        if shape.prim_op[i] == OP_UNION:
-            d = wp.min(d, di)
-        else:
-            d = wp.max(d, -di)
-    return d
+    return sdf_eval_masked(shape, p, ALL_PRIMITIVES)
 
 
 @wp.kernel

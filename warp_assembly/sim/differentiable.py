@@ -43,7 +43,7 @@ from warp_assembly.sim.contact import (
 from warp_assembly.sim.kernels import Samples, StepParams, import_state_kernel
 from warp_assembly.sim.params import SimParams
 from warp_assembly.sim.convention import transform_to_thesis
-from warp_assembly.sim.simulator import default_cluster_cell, make_samples, step_params
+from warp_assembly.sim.simulator import contact_geometry, step_params
 from warp_assembly.tasks.base import AssemblyTask
 
 FIT_PARAMETERS = ("mu", "k_p", "d_lin")
@@ -325,14 +325,11 @@ class DiffSim:
         self.task = task
         self.params = params if params is not None else task.sim_params
         self.device = str(wp.get_device(device))
-        # same default cell as AssemblySim, so the samples (and the float sums) come in the same order
-        cell = cluster_cell if cluster_cell is not None else default_cluster_cell(task)
-        active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
-        self._passive_shape = task.passive.sdf_shape(self.device)
-        self._active_shape = task.active.sdf_shape(self.device)
-        self._active_samples = make_samples(active_pts, cell, self.device)
-        self._passive_samples = make_samples(task.passive.edge_points, cell, self.device)
-        self._points = len(active_pts) + len(task.passive.edge_points)
+        # the same geometry as AssemblySim, so the samples (and the float sums) come in the same order
+        geo = contact_geometry(task, self.device, cluster_cell)
+        self._passive_shape, self._active_shape = geo.passive_shape, geo.active_shape
+        self._active_samples, self._passive_samples = geo.active_samples, geo.passive_samples
+        self._points = self._active_samples.points.shape[0] + self._passive_samples.points.shape[0]
         a, b = self._active_samples, self._passive_samples
         self._clusters = a.clusters + b.clusters
         # cluster index of every point of the (active, passive) sample sequence

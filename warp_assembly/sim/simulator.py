@@ -60,6 +60,29 @@ def make_samples(points: np.ndarray, cell: float, device: str) -> Samples:
     return s
 
 
+@dataclass
+class ContactGeometry:
+    """A task's solids and clustered contact samples on one device (shared by both kernel layouts)."""
+
+    passive_shape: object
+    active_shape: object
+    active_samples: Samples
+    passive_samples: Samples
+
+
+def contact_geometry(task: AssemblyTask, device: str, cluster_cell: float | None = None) -> ContactGeometry:
+    """The active part's surface + edge samples and the passive part's edge samples, clustered with
+    ``cluster_cell`` (default ``default_cluster_cell``), and both SDFs, on ``device``."""
+    cell = cluster_cell if cluster_cell is not None else default_cluster_cell(task)
+    active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
+    return ContactGeometry(
+        passive_shape=task.passive.sdf_shape(device),
+        active_shape=task.active.sdf_shape(device),
+        active_samples=make_samples(active_pts, cell, device),
+        passive_samples=make_samples(task.passive.edge_points, cell, device),
+    )
+
+
 def default_cluster_cell(task: AssemblyTask) -> float:
     """Broad-phase cell edge (m): 1/4 of the active part's largest extent (measured fastest on
     peg-in-hole and the toy brick with sparse face samples: fewer, larger clusters beat tighter culling)."""
@@ -119,12 +142,9 @@ class AssemblySim:
         self.device = str(wp.get_device(device))
         self.nonfinite_input = nonfinite_input
         B = self.num_worlds
-        cell = cluster_cell if cluster_cell is not None else default_cluster_cell(task)
-        active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
-        self._passive_shape = task.passive.sdf_shape(self.device)
-        self._active_shape = task.active.sdf_shape(self.device)
-        self._active_samples = make_samples(active_pts, cell, self.device)
-        self._passive_samples = make_samples(task.passive.edge_points, cell, self.device)
+        geo = contact_geometry(task, self.device, cluster_cell)
+        self._passive_shape, self._active_shape = geo.passive_shape, geo.active_shape
+        self._active_samples, self._passive_samples = geo.active_samples, geo.passive_samples
         self._step_params = step_params(self.params, task.active)
         d = self.device
         self._body_q = wp.zeros(B, dtype=wp.transform, device=d)
