@@ -2,7 +2,7 @@
 
 Per robot and cycle the thread checks the inputs (the :class:`~fdcc_batched.control.validate.Status` codes),
 then runs the internal iterations entirely in registers: FK, Jacobian and virtual inertia ``H`` (the functions
-of :mod:`fdcc_batched.control.warp_chain`), the axis-angle pose error (steps 4-6), the net force
+of :mod:`fdcc_batched.warp_chain`), the axis-angle pose error (steps 4-6), the net force
 ``f_n = f^d - f + K dx + D dx_dot`` (eq. 4.1, or its specialisations 4.9 / 4.10), the PD law
 ``f_c = K_P f_n + K_D f_n_dot`` (eq. 4.8), ``q_ddot = H^-1 J^T f_c`` (eq. 4.3) by Cholesky (or ``J^T f_c``),
 null-space damping for redundant arms, the integration of Table 4.2 / 4.3 and the joint-limit clamp. It
@@ -24,7 +24,7 @@ from ..robot import Robot
 from ..virtual_model import VirtualModel, virtual_body_inertias
 from .config import ControllerConfig, INTEGRATIONS, NET_FORCES
 from .validate import Status
-from .warp_chain import ChainData, chain_data, chain_funcs
+from ..warp_chain import ChainData, chain_data, chain_funcs
 
 f64 = wp.float64
 FUSED_MAPPINGS = ("fd", "jt")

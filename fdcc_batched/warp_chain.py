@@ -1,11 +1,11 @@
 """Per-thread serial-chain kinematics and virtual inertia as Warp functions, for use inside other kernels.
 
-The same algorithm as :mod:`fdcc_batched.fused` (forward pass over the joint frames, composite-rigid-body
-``H``, Cholesky solve), factored into ``@wp.func``'s so that a kernel can evaluate FK, the Jacobian and the
-virtual inertia ``H`` (eq. 4.7) of one configuration in registers and keep computing with them (the fused
-control cycle of :mod:`fdcc_batched.control.fused_cycle`). :class:`ChainData` holds the chain as arrays, so
-any serial revolute robot works; the DoF ``n`` is a compile-time constant, hence one function set per ``n``
-(:func:`chain_funcs`). Everything is float64.
+The forward pass over the joint frames, the composite-rigid-body ``H`` and the Cholesky solve as ``@wp.func``'s,
+so that a kernel evaluates FK, the Jacobian and the virtual inertia ``H`` (eq. 4.7) of one configuration in
+registers and keeps computing with them: the FD mapping of :mod:`fdcc_batched.fused` and the fused control
+cycle of :mod:`fdcc_batched.control.fused_cycle` are both built on them. :class:`ChainData` holds the chain as
+arrays, so any serial revolute robot works; the DoF ``n`` is a compile-time constant, hence one function set
+per ``n`` (:func:`chain_funcs`). Everything is float64.
 """
 
 
@@ -15,8 +15,8 @@ from types import SimpleNamespace
 import numpy as np
 import warp as wp
 
-from ..robot import Robot
-from ..virtual_model import BodyInertias
+from .robot import Robot
+from .virtual_model import BodyInertias
 
 f64 = wp.float64
 
@@ -72,7 +72,7 @@ def chain_funcs(n: int) -> SimpleNamespace:
     Mnn = wp.types.matrix(shape=(n, n), dtype=f64)
     M3n3 = wp.types.matrix(shape=(3 * n, 3), dtype=f64)
     M6n = wp.types.matrix(shape=(6, n), dtype=f64)
-    module = f"fdcc_batched.control.warp_chain_n{n}"
+    module = f"fdcc_batched.warp_chain_n{n}"
 
     @wp.func(name=f"fdcc_chain_forward_n{n}", module=module)
     def forward(q: Vn, chain: ChainData):
