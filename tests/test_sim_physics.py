@@ -153,3 +153,22 @@ def test_nonfinite_wrench_flag_mode_isolates_the_world(peg_task, device):
     s = sim.step(f)
     assert sim.unstable() == {0: "nonfinite_input"}
     assert s.x_dot[1, 0].item() > 0
+
+
+def test_cached_cluster_masks_do_not_change_results(device):
+    """Masks reused across substeps/frames (padded balls) give bit-identical trajectories to masks
+    recomputed every substep."""
+    task = make_task("toy_brick")
+    starts = task.sample_start_poses(6, torch.Generator().manual_seed(2))
+    out = []
+    for pad in (None, 1e-9):
+        sim = AssemblySim(task, 6, device=device)
+        if pad is not None:
+            sim._step_params.cache_pad = pad  # any motion invalidates: recompute every substep
+        sim.reset(starts)
+        for i in range(250):
+            f = torch.tensor([[-15.0, 0.0, -8.0, 0.0, 1.5 * math.sin(0.2 * i), 0.0]]).expand(6, 6)
+            s = sim.step(f)
+        out.append((s.x.cpu(), s.contacts.cpu()))
+    assert (out[0][1] > 0).any()
+    assert torch.equal(out[0][0], out[1][0])

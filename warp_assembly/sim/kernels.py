@@ -54,6 +54,8 @@ class StepParams:
     max_speed: float
     bound_center: wp.vec3
     bound_radius: float
+    cache_pad: float
+    reach: float
 
 
 @wp.func
@@ -79,6 +81,10 @@ def frame_kernel(
     contact_wrench: wp.array(dtype=wp.spatial_vector),
     max_depth: wp.array(dtype=wp.float32),
     contact_count: wp.array(dtype=wp.int32),
+    cache_pose: wp.array(dtype=wp.transform),
+    cache_valid: wp.array(dtype=wp.int32),
+    active_masks: wp.array2d(dtype=wp.int32),
+    passive_masks: wp.array2d(dtype=wp.int32),
     world_offset: wp.int32,
 ):
     tid = wp.tid() + world_offset
@@ -104,6 +110,11 @@ def frame_kernel(
     deepest = float(0.0)
     touching = int(0)
 
+    # Cluster masks are cached across substeps and frames: computed at a pose for balls padded by
+    # `cache_pad`, they stay conservative until the part has moved (|dp| + angle * reach) more than that.
+    valid = cache_valid[tid]
+    Xc = cache_pose[tid]
+
     for _s in range(prm.substeps):
         R = wp.quat_to_matrix(q)
         I_world = R * wp.diag(prm.inertia) * wp.transpose(R)
@@ -111,11 +122,28 @@ def frame_kernel(
 
         # whole-body broad phase: the active part's bounding sphere against the passive solid
         centre = p + R * prm.bound_center
-        if sdf_eval(passive, centre) < prm.bound_radius:
+        near = sdf_eval(passive, centre) < prm.bound_radius + prm.cache_pad
+        if valid != 0:
+            dq = q * wp.quat_inverse(wp.transform_get_rotation(Xc))
+            angle = 2.0 * wp.acos(wp.min(wp.abs(dq[3]), 1.0))
+            if wp.length(p - wp.transform_get_translation(Xc)) + angle * prm.reach > prm.cache_pad:
+                valid = 0
+        if not near:
+            valid = 0  # nothing cached while far away: the next near substep refreshes
+        refresh = valid == 0
+        if near:
+            if refresh:
+                Xc = wp.transform(p, q)
+                valid = 1
             # active samples against the passive solid (normal: out of the passive part)
             for c in range(active_samples.clusters):
-                cc = p + R * active_samples.center[c]
-                mask = sdf_relevant_mask(passive, cc, active_samples.radius[c], prm.max_penetration)
+                mask = int(0)
+                if refresh:
+                    cc = p + R * active_samples.center[c]
+                    mask = sdf_relevant_mask(passive, cc, active_samples.radius[c] + prm.cache_pad, prm.max_penetration)
+                    active_masks[tid, c] = mask
+                else:
+                    mask = active_masks[tid, c]
                 if mask != 0:
                     for i in range(active_samples.start[c], active_samples.start[c + 1]):
                         r = R * active_samples.points[i]
@@ -131,11 +159,16 @@ def frame_kernel(
             # passive edge samples against the active solid (normal: into the active part's outside, negated)
             Rt = wp.transpose(R)
             for c in range(passive_samples.clusters):
-                # cheap sphere-sphere test first: most of the passive part's edges are far from the active part
-                if wp.length(passive_samples.center[c] - centre) > prm.bound_radius + passive_samples.radius[c]:
-                    continue
-                ca = Rt * (passive_samples.center[c] - p)
-                mask = sdf_relevant_mask(active, ca, passive_samples.radius[c], prm.max_penetration)
+                mask = int(0)
+                if refresh:
+                    # cheap sphere-sphere test first: most of the passive part's edges are far from the active part
+                    rc = passive_samples.radius[c] + prm.cache_pad
+                    if wp.length(passive_samples.center[c] - centre) <= prm.bound_radius + rc:
+                        ca = Rt * (passive_samples.center[c] - p)
+                        mask = sdf_relevant_mask(active, ca, rc, prm.max_penetration)
+                    passive_masks[tid, c] = mask
+                else:
+                    mask = passive_masks[tid, c]
                 if mask != 0:
                     for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
                         e = passive_samples.points[i]
@@ -176,6 +209,8 @@ def frame_kernel(
         return
     body_q[tid] = wp.transform(p, q)
     body_qd[tid] = wp.spatial_vector(v, w)
+    cache_pose[tid] = Xc
+    cache_valid[tid] = valid
     contact_wrench[tid] = wp.spatial_vector(wrench_f * scale, wrench_t * scale)
     max_depth[tid] = deepest
     contact_count[tid] = touching

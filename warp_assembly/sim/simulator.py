@@ -111,6 +111,11 @@ def step_params(p: SimParams, active: Part) -> StepParams:
     centre = 0.5 * (pts.min(0) + pts.max(0))
     sp.bound_center = wp.vec3(*centre.astype(np.float32))
     sp.bound_radius = float(np.linalg.norm(pts - centre, axis=1).max() + 1e-5)
+    # cluster masks are reused until the part moved 2 % of its size; `reach` bounds how far a rotation
+    # moves any sample (active samples, or passive ones within the padded bounding sphere)
+    extent = float(np.max(pts.max(0) - pts.min(0)))
+    sp.cache_pad = 0.02 * extent
+    sp.reach = float(np.linalg.norm(centre) + 2.0 * sp.bound_radius + 2.0 * sp.cache_pad)
     return sp
 
 
@@ -153,6 +158,10 @@ class AssemblySim:
         self._wrench = wp.zeros(B, dtype=wp.spatial_vector, device=d)
         self._depth = wp.zeros(B, dtype=wp.float32, device=d)
         self._count = wp.zeros(B, dtype=wp.int32, device=d)
+        self._cache_pose = wp.zeros(B, dtype=wp.transform, device=d)
+        self._cache_valid = wp.zeros(B, dtype=wp.int32, device=d)
+        self._active_masks = wp.zeros((B, max(self._active_samples.clusters, 1)), dtype=wp.int32, device=d)
+        self._passive_masks = wp.zeros((B, max(self._passive_samples.clusters, 1)), dtype=wp.int32, device=d)
         self._x = wp.zeros((B, 7), dtype=wp.float32, device=d)
         self._x_dot = wp.zeros((B, 6), dtype=wp.float32, device=d)
         self._f_h = torch.zeros(B, 6, dtype=torch.float32, device=d)
@@ -208,6 +217,7 @@ class AssemblySim:
         wp.to_torch(self._wrench)[m] = 0.0
         wp.to_torch(self._depth)[m] = 0.0
         wp.to_torch(self._count)[m] = 0
+        wp.to_torch(self._cache_valid)[m] = 0
         self.world_time[m] = 0.0
         if n == self.num_worlds:
             self.time = 0.0
@@ -234,7 +244,8 @@ class AssemblySim:
                 device=self.device,
                 inputs=[self._passive_shape, self._active_shape, self._active_samples, self._passive_samples,
                         self._step_params, f_wp],
-                outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count, offset],
+                outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count,
+                         self._cache_pose, self._cache_valid, self._active_masks, self._passive_masks, offset],
             )
 
         if self._pool is None:
