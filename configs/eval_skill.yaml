@@ -18,8 +18,8 @@ eval:
   time_limits: [12.0, 20.0]   # s; success rate and median time are quoted for the longest
   mode: sample         # sample | mean | low_noise (section 3.3.5)
   hold: null           # frames between skill predictions; null: the checkpoint's stride (100 Hz data)
-  strength: 1.7        # output scale; the network sees f_h_prev / strength. 1.7 beat 1.0-1.5 for both toy-brick
-                       # skills (docs/skill_studies.md); the search saturates by 1.7-2.0
+  strength: 2.0        # output scale; the network sees f_h_prev / strength. Toy brick: 2.0 beat 1.0-1.8 and 2.3-2.6
+                       # (chosen on seed-1 starts, docs/skill_studies.md); higher slows the 12 s rate
   noise_scale: 0.5
   record_worlds: 16    # rollouts written to rollouts.rrd
   clip_wrench: true    # bound |f| and |tau| to the task's teach-device limits (section 3.2.3)
