@@ -15,6 +15,7 @@ import argparse
 import csv
 import io
 import json
+import textwrap
 import os
 import sys
 from pathlib import Path
@@ -57,6 +58,12 @@ def load_jobs(root: Path) -> list[dict]:
                      "curve": read_csv(job / "curve.csv"), "rollouts": read_csv(job / "rollouts.csv")})
     if not jobs:
         raise FileNotFoundError(f"no job folders with results.json below {root}")
+    # keep only the overrides that tell the jobs apart (the shared ones go to the title)
+    tokens = [j["label"].split() for j in jobs]
+    common = set.intersection(*(set(t) for t in tokens)) if len(jobs) > 1 else set()
+    for j, t in zip(jobs, tokens):
+        j["label"] = " ".join(x for x in t if x not in common) or j["label"]
+        j["shared"] = " ".join(x for x in t if x in common)
     num = [j["dir"].name.split("_")[0] for j in jobs]
     if all(n.isdigit() for n in num):
         jobs = [j for _, j in sorted(zip(map(int, num), jobs), key=lambda p: p[0])]
@@ -94,7 +101,8 @@ def plot(jobs: list[dict], limit: str, path: Path, title: str) -> None:
     top.set_xlabel("iteration")
     top.set_ylabel("held-out loss (NLL; MSE for head=mse)")
     top.legend(fontsize=7)
-    top.set_title(title)
+    shared = jobs[0].get("shared", "")
+    top.set_title(title + ("\n" + "\n".join(textwrap.wrap(shared, 90)) if shared else ""), fontsize=8)
     column = f"final_distance_mm_{limit}"
     data = [np.array([float(r[column]) for r in j["rollouts"]]) for j in jobs]
     bottom.boxplot(data, sym="+")
