@@ -15,9 +15,9 @@ import argparse
 import csv
 import io
 import json
-import textwrap
 import os
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
