@@ -23,6 +23,7 @@ from warp_assembly.dataset import load_demos
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
+from warp_assembly.atomic_io import atomic_write_text  # noqa: E402
 
 MM = 1e3
 F_NAMES = ["f_x [N]", "f_y [N]", "f_z [N]", "t_x [N m]", "t_y [N m]", "t_z [N m]"]
@@ -170,9 +171,7 @@ def main(cfg: DictConfig) -> None:
         "frames_within_max_distance": int(band.count.sum()), "same_start_demos": [ds.keys[i] for i in same],
         "same_start_exact": exact, "figures": sorted(p.name for p in out.glob("*.png")),
     })  # fmt: skip
-    tmp = out / "results.json.tmp"
-    tmp.write_text(json.dumps(results, indent=2))
-    os.replace(tmp, out / "results.json")
+    atomic_write_text(out / "results.json", json.dumps(results, indent=2))
     print(json.dumps({k: results[k] for k in ("demos", "duration_quartiles_s", "dataset_size_mb")}))
 
 

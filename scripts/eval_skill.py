@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -32,7 +31,7 @@ if __package__ in (None, ""):
 from skill_model import SkillPolicy
 from skill_model.checkpoint import load_skill_model
 from skill_model.evaluation import evaluate, fixed_start, heldout_starts, plot_boxplots
-from warp_assembly.atomic_io import atomic_write_text
+from warp_assembly.atomic_io import atomic_write, atomic_write_text
 from warp_assembly.tasks.library import make_task
 from warp_assembly.viz.rerun_log import record_batch
 
@@ -74,10 +73,10 @@ def _plot_curves(result, path: Path) -> None:
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance to goal [mm]")
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    finally:
+        plt.close(fig)
 
 
 @hydra.main(config_path="../configs", config_name="eval_skill", version_base=None)

@@ -8,8 +8,6 @@ tape gradients, and writes results.json and fit_contact_params.png to the Hydra 
 """
 
 import json
-import os
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,20 +20,10 @@ from omegaconf import DictConfig
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from warp_assembly.atomic_io import atomic_write  # noqa: E402
 from warp_assembly.sim.differentiable import DiffSim  # noqa: E402
 from warp_assembly.sim.fit_contact import fit_contact_parameter, record_reference, sliding_case  # noqa: E402
 from warp_assembly.tasks.library import make_task  # noqa: E402
-
-
-def _write_atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 @hydra.main(config_path="../configs", config_name="fit_contact_params", version_base=None)
@@ -58,7 +46,7 @@ def main(cfg: DictConfig) -> None:
         "worlds": int(c.worlds), "frames": int(c.frames),
         "loss_m2": res.losses, "values": res.values, "grads": res.grads,
     }  # fmt: skip
-    _write_atomic(out / "results.json", lambda p: Path(p).write_text(json.dumps(results, indent=2)))
+    atomic_write(out / "results.json", lambda p: Path(p).write_text(json.dumps(results, indent=2)))
 
     fig, (ax_l, ax_v) = plt.subplots(1, 2, figsize=(10, 4))
     ax_l.semilogy(res.losses)
@@ -71,7 +59,7 @@ def main(cfg: DictConfig) -> None:
     ax_v.legend()
     fig.suptitle(f"fit of {res.name}: {res.initial:g} -> {res.fitted:.4g} (true {float(cfg.true_value):g})")
     fig.tight_layout()
-    _write_atomic(out / "fit_contact_params.png", lambda p: fig.savefig(p, dpi=120))
+    atomic_write(out / "fit_contact_params.png", lambda p: fig.savefig(p, dpi=120, format="png"))
     plt.close(fig)
     print(json.dumps({k: results[k] for k in ("parameter", "true", "initial", "fitted", "relative_error")}))
 

@@ -15,7 +15,6 @@ import argparse
 import csv
 import io
 import json
-import os
 import sys
 import textwrap
 from pathlib import Path
@@ -25,7 +24,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from warp_assembly.atomic_io import atomic_write_text
+from warp_assembly.atomic_io import atomic_write, atomic_write_text
 
 IGNORED_OVERRIDES = ("dataset", "hydra.")
 
@@ -114,10 +113,10 @@ def plot(jobs: list[dict], limit: str, path: Path, title: str) -> None:
         bottom.text(i + 1, ymax * 1.05 + 0.1, f"{100 * rate:.0f} %", ha="center", fontsize=8)
     bottom.set_ylim(0.0, ymax * 1.15 + 0.3)
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    finally:
+        plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from warp_assembly.dataset import load_demos, make_env_args, write_demos
 from warp_assembly.demonstrators import DemonstratorConfig, OperatorFamily, RecordConfig, record_demos
 from warp_assembly.tasks.library import make_task
+from warp_assembly.atomic_io import atomic_write_text  # noqa: E402
 
 
 @hydra.main(config_path="../configs", config_name="record_demos", version_base=None)
@@ -56,9 +57,7 @@ def main(cfg: DictConfig) -> None:
         "dataset_demos": len(stored), "dataset_hours": float(stored.durations().sum() / 3600.0),
         "operator_family": OmegaConf.to_container(cfg.operator), **stats.summary(),
     }  # fmt: skip
-    tmp = out / ".results.json.tmp"
-    tmp.write_text(json.dumps(results, indent=2))
-    os.replace(tmp, out / "results.json")
+    atomic_write_text(out / "results.json", json.dumps(results, indent=2))
     print(json.dumps({k: results[k] for k in ("dataset", "demos", "demos_per_min", "success_ratio", "duration_quartiles_s")}))
 
 

@@ -10,6 +10,7 @@ Outputs in the Hydra run folder: ``simulation.rrd`` (open with ``python scripts/
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import time
@@ -25,6 +26,7 @@ from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from warp_assembly.atomic_io import atomic_write, atomic_write_text  # noqa: E402
 from warp_assembly.sim import STATUS_NAMES, AssemblySim, SimParams  # noqa: E402
 from warp_assembly.strategies import push_wrench, wiggle_torque  # noqa: E402
 from warp_assembly.tasks.library import make_task  # noqa: E402
@@ -64,25 +66,27 @@ def main(cfg: DictConfig) -> None:
            title=f"{task.name}: {cfg.strategy}, {int(success.sum())}/{cfg.num_worlds} assembled")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "goal_distance.png"), dpi=120)
-    plt.close(fig)
+    try:
+        atomic_write(os.path.join(out, "goal_distance.png"), lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    finally:
+        plt.close(fig)
 
     W = min(cfg.record_worlds, cfg.num_worlds)
     record_batch(os.path.join(out, "simulation.rrd"), task, x[:, :W], params.frame_dt)
     status = state.status.cpu().numpy()
-    with open(os.path.join(out, "final_state.csv"), "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["world", "x", "y", "z", "qw", "qx", "qy", "qz", "goal_distance_m", "success", "status"])
-        for b in range(cfg.num_worlds):
-            w.writerow([b, *x[-1, b].tolist(), float(dist[-1, b]), bool(success[b]), STATUS_NAMES[int(status[b])]])
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["world", "x", "y", "z", "qw", "qx", "qy", "qz", "goal_distance_m", "success", "status"])
+    for b in range(cfg.num_worlds):
+        w.writerow([b, *x[-1, b].tolist(), float(dist[-1, b]), bool(success[b]), STATUS_NAMES[int(status[b])]])
+    atomic_write_text(os.path.join(out, "final_state.csv"), buf.getvalue())
     results = {
         "task": task.name, "strategy": cfg.strategy, "worlds": cfg.num_worlds, "frames": frames,
         "success_rate": float(success.mean()), "median_final_distance_m": float(np.median(dist[-1])),
         "unstable": {str(k): v for k, v in sim.unstable().items()},
         "wall_s": wall, "env_frames_per_s": cfg.num_worlds * frames / wall,
     }
-    with open(os.path.join(out, "results.json"), "w") as fh:
-        json.dump(results, fh, indent=2)
+    atomic_write_text(os.path.join(out, "results.json"), json.dumps(results, indent=2))
     print(json.dumps(results))
 
 

@@ -1,31 +1,20 @@
-"""Atomic result files of the control experiments (results.json, CSV)."""
+"""Result files of the control experiments (results.json, CSV), written atomically (``warp_assembly.atomic_io``)."""
 
 from __future__ import annotations
 
 import csv
+import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-
-def _atomic(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+from warp_assembly.atomic_io import atomic_write_text
 
 
 def write_json(path: str | Path, data: dict) -> None:
     """Write ``data`` as indented JSON, atomically (temp file + ``os.replace``)."""
-    _atomic(Path(path), lambda fh: json.dump(data, fh, indent=2, sort_keys=True))
+    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True))
 
 
 def write_csv(path: str | Path, columns: dict[str, np.ndarray]) -> None:
@@ -35,9 +24,8 @@ def write_csv(path: str | Path, columns: dict[str, np.ndarray]) -> None:
     if len(lengths) != 1:
         raise ValueError(f"CSV columns must have equal lengths, got { {k: len(v) for k, v in arrays.items()} }")
 
-    def write(fh):
-        w = csv.writer(fh)
-        w.writerow(list(arrays))
-        w.writerows(zip(*(v.tolist() for v in arrays.values())))
-
-    _atomic(Path(path), write)
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(list(arrays))
+    w.writerows(zip(*(v.tolist() for v in arrays.values())))
+    atomic_write_text(path, buf.getvalue())

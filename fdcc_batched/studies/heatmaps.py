@@ -76,7 +76,7 @@ def plot_heatmaps(robot_name: str, stats: dict, path: Path) -> Path:
         for row, (mat, kw) in enumerate([(mean, dict(cmap="RdBu_r", vmin=-vmax_mean, vmax=vmax_mean)),
                                          (std, dict(cmap="Reds", vmin=0.0, vmax=vmax_std))]):
             ax = axes[row, col]
-            im = ax.imshow(mat.numpy(), **kw)
+            ax.imshow(mat.numpy(), **kw)
             ax.set_xticks(range(6), AXIS_LABELS, fontsize=7)
             ax.set_yticks(range(6), AXIS_LABELS, fontsize=7)
             if row == 0:
