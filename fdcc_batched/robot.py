@@ -17,6 +17,7 @@ ROBOT_DIR = Path(__file__).parent / "robots"
 # name → (URDF file in fdcc_batched/robots, default end-effector link)
 SHIPPED_ROBOTS: dict[str, tuple[str, str]] = {
     "ur10": ("ur10.urdf", "tool0"),
+    "ur10e": ("ur10e.urdf", "tool0"),
     "lwa4p": ("lwa4p.urdf", "tool0"),
     "kr16_2": ("kr16_2.urdf", "tool0"),
     "panda": ("panda.urdf", "tool0"),
