@@ -1,6 +1,6 @@
 """The fused frame kernel: one thread per world advances one 100 Hz frame (all substeps).
 
-Per substep: broad phase by sample clusters (a cluster whose centre is farther from the other part
+Per substep: the optional coupling to a moving target (an arm's flange, ``coupling.py``), broad phase by sample clusters (a cluster whose centre is farther from the other part
 than its radius is skipped), narrow phase per sample point, assembly of the 6x6 linearly implicit
 system (damping eq. 3.7 + contact springs/dampers + friction, ``contact.py``), a 3x3-block solve and
 the pose update. State stays in registers across substeps; one launch per frame.
@@ -13,6 +13,7 @@ import warp as wp
 from warp_assembly.geometry.sdf import SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
 from warp_assembly.sim.convention import thesis_to_transform, transform_to_thesis, vec7
 from warp_assembly.sim.contact import add_point_contact, base_system, integrate_pose, solve_blocks
+from warp_assembly.sim.coupling import CouplingParams, add_coupling, coupling_wrench, rotation_error
 
 # the fused kernel is never differentiated (see differentiable.py); skipping adjoints keeps it lean
 wp.set_module_options({"enable_backward": False})
@@ -22,6 +23,7 @@ STATUS_NONFINITE_INPUT = wp.constant(1)
 STATUS_NONFINITE_STATE = wp.constant(2)
 STATUS_PENETRATION = wp.constant(3)
 STATUS_SPEED = wp.constant(4)
+STATUS_COUPLING = wp.constant(5)
 
 
 @wp.struct
@@ -74,7 +76,10 @@ def frame_kernel(
     active_samples: Samples,
     passive_samples: Samples,
     prm: StepParams,
+    coupling: CouplingParams,
     f_h: wp.array(dtype=wp.spatial_vector),
+    target_q: wp.array(dtype=wp.transform),
+    target_qd: wp.array(dtype=wp.spatial_vector),
     body_q: wp.array(dtype=wp.transform),
     body_qd: wp.array(dtype=wp.spatial_vector),
     status: wp.array(dtype=wp.int32),
@@ -85,6 +90,7 @@ def frame_kernel(
     cache_valid: wp.array(dtype=wp.int32),
     active_masks: wp.array2d(dtype=wp.int32),
     passive_masks: wp.array2d(dtype=wp.int32),
+    coupling_out: wp.array(dtype=wp.spatial_vector),
     world_offset: wp.int32,
 ):
     tid = wp.tid() + world_offset
@@ -107,6 +113,13 @@ def frame_kernel(
 
     wrench_f = wp.vec3(0.0)
     wrench_t = wp.vec3(0.0)
+    coupled_f = wp.vec3(0.0)
+    coupled_t = wp.vec3(0.0)
+    # the target is given at the end of the frame; substep s sees it (substeps - 1 - s) h earlier
+    Xt = target_q[tid]
+    ut = target_qd[tid]
+    v_t = wp.spatial_top(ut)
+    w_t = wp.spatial_bottom(ut)
     deepest = float(0.0)
     touching = int(0)
 
@@ -119,6 +132,14 @@ def frame_kernel(
         R = wp.quat_to_matrix(q)
         I_world = R * wp.diag(prm.inertia) * wp.transpose(R)
         sys = base_system(prm.mass, I_world, prm.d_lin, prm.d_rot, h, v, w, f_ext, t_ext)
+        p_t = wp.vec3(0.0)
+        q_t = wp.quat_identity()
+        if coupling.enabled != 0:
+            back = float(prm.substeps - 1 - _s) * h
+            Xs = integrate_pose(wp.transform_get_translation(Xt), wp.transform_get_rotation(Xt), -v_t, -w_t, back)
+            p_t = wp.transform_get_translation(Xs)
+            q_t = wp.transform_get_rotation(Xs)
+            sys = add_coupling(sys, coupling, h, p, q, p_t, q_t, v_t, w_t)
 
         # whole-body broad phase: the active part's bounding sphere against the passive solid
         centre = p + R * prm.bound_center
@@ -186,10 +207,16 @@ def frame_kernel(
         u = solve_blocks(sys.P, sys.Q, sys.R, sys.b1, sys.b2)
         v_new = wp.spatial_top(u)
         w_new = wp.spatial_bottom(u)
-        # contact wrench consistent with the implicit step: M (u' - u)/h + D u' - f_h
-        wrench_f += (v_new - v) * (prm.mass / h) + v_new * prm.d_lin - f_ext
-        wrench_t += I_world * (w_new - w) / h + w_new * prm.d_rot - t_ext
         Xn = integrate_pose(p, q, v_new, w_new, h)
+        # contact wrench consistent with the implicit step: M (u' - u)/h + D u' - f_h - coupling
+        fc = wp.spatial_vector()
+        if coupling.enabled != 0:
+            fc = coupling_wrench(coupling, wp.transform_get_translation(Xn), wp.transform_get_rotation(Xn), v_new,
+                                 w_new, p_t, q_t, v_t, w_t)
+            coupled_f += wp.spatial_top(fc)
+            coupled_t += wp.spatial_bottom(fc)
+        wrench_f += (v_new - v) * (prm.mass / h) + v_new * prm.d_lin - f_ext - wp.spatial_top(fc)
+        wrench_t += I_world * (w_new - w) / h + w_new * prm.d_rot - t_ext - wp.spatial_bottom(fc)
         p = wp.transform_get_translation(Xn)
         q = wp.transform_get_rotation(Xn)
         v = v_new
@@ -207,6 +234,11 @@ def frame_kernel(
     if wp.length(v) > prm.max_speed:
         status[tid] = STATUS_SPEED
         return
+    if coupling.enabled != 0:
+        stretch = wp.length(wp.transform_get_translation(Xt) - p)
+        if stretch > coupling.max_stretch or wp.length(rotation_error(wp.transform_get_rotation(Xt), q)) > coupling.max_angle:
+            status[tid] = STATUS_COUPLING
+            return
     body_q[tid] = wp.transform(p, q)
     body_qd[tid] = wp.spatial_vector(v, w)
     cache_pose[tid] = Xc
@@ -214,6 +246,7 @@ def frame_kernel(
     contact_wrench[tid] = wp.spatial_vector(wrench_f * scale, wrench_t * scale)
     max_depth[tid] = deepest
     contact_count[tid] = touching
+    coupling_out[tid] = wp.spatial_vector(coupled_f * scale, coupled_t * scale)
 
 
 @wp.kernel
@@ -251,3 +284,31 @@ def import_state_kernel(
         x_dot[tid, 0], x_dot[tid, 1], x_dot[tid, 2], x_dot[tid, 3], x_dot[tid, 4], x_dot[tid, 5]
     )
     status[tid] = STATUS_OK
+
+
+@wp.kernel
+def import_target_kernel(
+    x: wp.array2d(dtype=wp.float32),
+    x_dot: wp.array2d(dtype=wp.float32),
+    target_q: wp.array(dtype=wp.transform),
+    target_qd: wp.array(dtype=wp.spatial_vector),
+    status: wp.array(dtype=wp.int32),
+):
+    """Coupling targets in thesis order -> Warp; a non-finite or non-unit target flags its world."""
+    tid = wp.tid()
+    ok = True
+    for i in range(7):
+        if not wp.isfinite(x[tid, i]):
+            ok = False
+    for i in range(6):
+        if not wp.isfinite(x_dot[tid, i]):
+            ok = False
+    qn = x[tid, 3] * x[tid, 3] + x[tid, 4] * x[tid, 4] + x[tid, 5] * x[tid, 5] + x[tid, 6] * x[tid, 6]
+    if not ok or wp.abs(qn - 1.0) > 1.0e-3:
+        if status[tid] == STATUS_OK:
+            status[tid] = STATUS_NONFINITE_INPUT
+        return
+    target_q[tid] = thesis_to_transform(vec7(x[tid, 0], x[tid, 1], x[tid, 2], x[tid, 3], x[tid, 4], x[tid, 5], x[tid, 6]))
+    target_qd[tid] = wp.spatial_vector(
+        x_dot[tid, 0], x_dot[tid, 1], x_dot[tid, 2], x_dot[tid, 3], x_dot[tid, 4], x_dot[tid, 5]
+    )

@@ -17,14 +17,16 @@ import torch
 import warp as wp
 
 from warp_assembly.geometry.parts import Part, cluster_points
-from warp_assembly.sim.kernels import Samples, StepParams, export_state_kernel, frame_kernel, import_state_kernel
+from warp_assembly.sim.coupling import CouplingConfig, no_coupling
+from warp_assembly.sim.kernels import (Samples, StepParams, export_state_kernel, frame_kernel, import_state_kernel,
+                                       import_target_kernel)
 from warp_assembly.sim.params import SimParams
 from warp_assembly.sim.pose import quat_angle
 
 if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run time would be circular
     from warp_assembly.tasks.base import AssemblyTask
 
-STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed"}
+STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed", 5: "coupling"}
 
 
 @dataclass
@@ -34,7 +36,8 @@ class SimState:
     x: (B, 7); x_dot: (B, 6); contact_wrench: (B, 6) total contact wrench on the active part at A's
     origin in O, averaged over the frame's substeps; max_depth: (B,) m deepest penetration;
     contacts: (B,) number of penetrating samples; status: (B,) int32 (``STATUS_NAMES``); time: frame time (s)
-    since the last full reset; world_time: (B,) s since each world's own reset.
+    since the last full reset; world_time: (B,) s since each world's own reset; coupling_wrench: (B, 6)
+    wrench the coupling target exerts on the active part at A's origin in O (zeros without a coupling).
     """
 
     x: torch.Tensor
@@ -45,6 +48,7 @@ class SimState:
     status: torch.Tensor
     time: float
     world_time: torch.Tensor
+    coupling_wrench: torch.Tensor
 
 
 def make_samples(points: np.ndarray, cell: float, device: str) -> Samples:
@@ -133,10 +137,13 @@ class AssemblySim:
         threads: CPU only: the batch is split into this many contiguous chunks launched from a thread
             pool (Warp's CPU backend runs one kernel launch on one thread; ctypes releases the GIL, so
             chunks run in parallel). Default: the number of usable cores. Ignored on CUDA.
+        coupling: hold the active part with a 6-D spring-damper towards a target pose given to every
+            :meth:`step` (an arm's flange, ``coupling.py``); ``None`` = a free part steered by ``f_h`` alone.
     """
 
     def __init__(self, task: AssemblyTask, num_worlds: int, params: SimParams | None = None, device: str = "cpu",
-                 cluster_cell: float | None = None, nonfinite_input: str = "raise", threads: int | None = None):
+                 cluster_cell: float | None = None, nonfinite_input: str = "raise", threads: int | None = None,
+                 coupling: CouplingConfig | None = None):
         if int(num_worlds) < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         if nonfinite_input not in ("raise", "flag"):
@@ -151,6 +158,8 @@ class AssemblySim:
         self._passive_shape, self._active_shape = geo.passive_shape, geo.active_shape
         self._active_samples, self._passive_samples = geo.active_samples, geo.passive_samples
         self._step_params = step_params(self.params, task.active)
+        self.coupling = coupling
+        self._coupling = no_coupling() if coupling is None else coupling.to_warp()
         d = self.device
         self._body_q = wp.zeros(B, dtype=wp.transform, device=d)
         self._body_qd = wp.zeros(B, dtype=wp.spatial_vector, device=d)
@@ -162,6 +171,9 @@ class AssemblySim:
         self._cache_valid = wp.zeros(B, dtype=wp.int32, device=d)
         self._active_masks = wp.zeros((B, max(self._active_samples.clusters, 1)), dtype=wp.int32, device=d)
         self._passive_masks = wp.zeros((B, max(self._passive_samples.clusters, 1)), dtype=wp.int32, device=d)
+        self._target_q = wp.zeros(B, dtype=wp.transform, device=d)
+        self._target_qd = wp.zeros(B, dtype=wp.spatial_vector, device=d)
+        self._coupling_wrench = wp.zeros(B, dtype=wp.spatial_vector, device=d)
         self._x = wp.zeros((B, 7), dtype=wp.float32, device=d)
         self._x_dot = wp.zeros((B, 6), dtype=wp.float32, device=d)
         self._f_h = torch.zeros(B, 6, dtype=torch.float32, device=d)
@@ -218,16 +230,25 @@ class AssemblySim:
         wp.to_torch(self._depth)[m] = 0.0
         wp.to_torch(self._count)[m] = 0
         wp.to_torch(self._cache_valid)[m] = 0
+        wp.to_torch(self._coupling_wrench)[m] = 0.0
         self.world_time[m] = 0.0
         if n == self.num_worlds:
             self.time = 0.0
         return self.state()
 
-    def step(self, f_h) -> SimState:
+    def step(self, f_h, target_x=None, target_x_dot=None) -> SimState:
         """Advance every world by one frame (``params.frame_dt``, 10 ms) under the wrench ``f_h`` (B, 6).
 
-        Worlds flagged unstable stay frozen (and keep their flag) until reset.
+        With a coupling, ``target_x`` (B, 7) is the pose of the coupling target (where the holder puts
+        A) in O at the end of the frame and ``target_x_dot`` (B, 6) its twist ``[v, omega]`` in O; worlds
+        with a non-finite target are flagged ``nonfinite_input``. Worlds flagged unstable stay frozen (and
+        keep their flag) until reset.
         """
+        if (self.coupling is None) != (target_x is None and target_x_dot is None):
+            raise ValueError("a coupled simulator needs target_x and target_x_dot every step, a free one neither"
+                             f" (coupling={'on' if self.coupling else 'off'}, target given: {target_x is not None})")
+        if self.coupling is not None:
+            self._set_target(target_x, target_x_dot)
         f = self._as_batch(f_h, 6, "f_h")
         if self.nonfinite_input == "raise":
             bad = ~torch.isfinite(f).all(dim=1)
@@ -243,9 +264,10 @@ class AssemblySim:
                 dim=n,
                 device=self.device,
                 inputs=[self._passive_shape, self._active_shape, self._active_samples, self._passive_samples,
-                        self._step_params, f_wp],
+                        self._step_params, self._coupling, f_wp, self._target_q, self._target_qd],
                 outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count,
-                         self._cache_pose, self._cache_valid, self._active_masks, self._passive_masks, offset],
+                         self._cache_pose, self._cache_valid, self._active_masks, self._passive_masks,
+                         self._coupling_wrench, offset],
             )
 
         if self._pool is None:
@@ -269,7 +291,15 @@ class AssemblySim:
             status=wp.to_torch(self._status).clone(),
             time=self.time,
             world_time=self.world_time.clone(),
+            coupling_wrench=wp.to_torch(self._coupling_wrench).clone(),
         )
+
+    def _set_target(self, target_x, target_x_dot) -> None:
+        x = self._as_batch(target_x, 7, "target_x")
+        xd = self._as_batch(target_x_dot, 6, "target_x_dot")
+        wp.launch(import_target_kernel, dim=self.num_worlds, device=self.device,
+                  inputs=[wp.from_torch(x), wp.from_torch(xd)],
+                  outputs=[self._target_q, self._target_qd, self._status])
 
     def goal_distance(self) -> torch.Tensor:
         """(B,) m: ``||x[:, :3]||``, the distance of A's origin to the goal."""
