@@ -20,7 +20,7 @@ from tqdm import tqdm
 from fdcc_batched.control.validate import Status
 from skill_model.model import SkillModel
 from warp_assembly.sim.pose import quat_angle
-from warp_assembly.sim.simulator import STATUS_NAMES
+from warp_assembly.sim.simulator import PARKED, STATUS_NAMES
 from warp_assembly.tasks.base import AssemblyTask
 
 from .controller import SkillController, SkillControllerConfig
@@ -155,6 +155,7 @@ def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, 
     dist = starts[:, :3].norm(dim=1).to(dev, torch.float64)
     failure = torch.zeros(B, dtype=torch.int64, device=dev)  # 0 ok, 1..: plant status, 100 + FDCC status
     done = torch.zeros(B, dtype=torch.bool, device=dev)
+    ctl_code = torch.zeros(B, dtype=torch.int64, device=dev)
     curve, trace = [], {"t": [], "x": [], "f_h": [], "f": [], "q": []}
     W = min(record, B)
     bar = tqdm(total=total, disable=not progress, desc="skill controller", unit="cycle", leave=False)
@@ -162,7 +163,8 @@ def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, 
     for k in range(1, total + 1):
         m = plant.measure()
         q_cmd = ctl.step(m)
-        bad_ctl = ctl.status != int(Status.OK)
+        # the first rejected controller input of a world is its failure, even between samples
+        ctl_code = torch.where(ctl_code == 0, ctl.status.to(torch.int64), ctl_code)
         plant.step(q_cmd)
         if k % every and k != total:
             continue
@@ -170,13 +172,17 @@ def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, 
         live = ~done
         d = s.x[:, :3].norm(dim=1).to(torch.float64)
         ok = (d <= prm.success_tolerance) & (quat_angle(s.x[:, 3:]) <= prm.success_angle) & (s.status == 0)
+        failed = (s.status != 0) & (s.status != PARKED)
         new_ok = live & ok
         tts = torch.where(new_ok, torch.full_like(tts, k * plant.period), tts)
-        new_fail = live & ~ok & ((s.status != 0) | bad_ctl)
-        failure = torch.where(new_fail & (s.status != 0), s.status.to(torch.int64), failure)
-        failure = torch.where(new_fail & (s.status == 0), 100 + ctl.status.to(torch.int64), failure)
+        new_fail = live & ~ok & (failed | (ctl_code != 0))
+        failure = torch.where(new_fail & failed, s.status.to(torch.int64), failure)
+        failure = torch.where(new_fail & ~failed, 100 + ctl_code, failure)
         dist = torch.where(live, d, dist)
-        done = done | new_ok | new_fail
+        finished = new_ok | new_fail
+        if bool(finished.any()):
+            plant.sim.park(finished)  # a finished trial costs no more simulation
+        done = done | finished
         curve.append(dist.cpu().numpy().astype(np.float32))
         if W:
             trace["t"].append(k * plant.period)

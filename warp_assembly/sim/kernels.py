@@ -24,6 +24,7 @@ STATUS_NONFINITE_STATE = wp.constant(2)
 STATUS_PENETRATION = wp.constant(3)
 STATUS_SPEED = wp.constant(4)
 STATUS_COUPLING = wp.constant(5)
+STATUS_PARKED = wp.constant(6)  # frozen on purpose by the caller (a finished trial), not an instability
 
 
 @wp.struct

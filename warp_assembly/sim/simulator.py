@@ -26,7 +26,9 @@ from warp_assembly.sim.pose import quat_angle
 if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run time would be circular
     from warp_assembly.tasks.base import AssemblyTask
 
-STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed", 5: "coupling"}
+STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed", 5: "coupling",
+                6: "parked"}
+PARKED = 6
 
 
 @dataclass
@@ -316,9 +318,18 @@ class AssemblySim:
                 & (quat_angle(s.x[:, 3:]) <= self.params.success_angle) & (s.status == 0))
 
     def unstable(self) -> dict[int, str]:
-        """Worlds flagged unstable, with the reason: ``{world: reason}``."""
+        """Worlds flagged unstable, with the reason: ``{world: reason}`` (parked worlds are not unstable)."""
         st = wp.to_torch(self._status).cpu()
-        return {int(i): STATUS_NAMES[int(st[i])] for i in (st != 0).nonzero()[:, 0]}
+        return {int(i): STATUS_NAMES[int(st[i])] for i in ((st != 0) & (st != PARKED)).nonzero()[:, 0]}
+
+    def park(self, worlds: torch.Tensor) -> None:
+        """Freeze the worlds in the bool mask ``worlds`` ``(B,)`` (a finished trial) until reset: the kernel
+        skips them, so they cost nothing. Worlds already flagged keep their flag."""
+        st = wp.to_torch(self._status)
+        mask = torch.as_tensor(worlds, device=st.device)
+        if mask.shape != (self.num_worlds,) or mask.dtype != torch.bool:
+            raise ValueError(f"worlds must be a bool mask of shape ({self.num_worlds},), got {mask.dtype} {tuple(mask.shape)}")
+        st[mask & (st == 0)] = PARKED
 
     def _world_index(self, worlds) -> torch.Tensor:
         B = self.num_worlds
