@@ -174,6 +174,9 @@ class ArmHeldPlant:
         self.num_worlds = int(num_worlds)
         self.device = torch.device(device)
         self.robot = load_robot(cell.robot, dtype=F64, device=self.device)
+        if len(cell.q_seed) != self.robot.dof:
+            raise ValueError(f"CellConfig.q_seed has {len(cell.q_seed)} joints but {self.robot.name} has {self.robot.dof}; "
+                             f"give a seed configuration of the robot in use")
         self.rate_hz = cell.control_rate(self.robot)
         self.period = 1.0 / self.rate_hz
         kw = dict(dtype=F64, device=self.device)

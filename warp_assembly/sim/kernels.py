@@ -232,14 +232,15 @@ def frame_kernel(
     if deepest > prm.max_penetration:
         status[tid] = STATUS_PENETRATION
         return
-    if wp.length(v) > prm.max_speed:
-        status[tid] = STATUS_SPEED
-        return
+    # an over-stretched coupling is the cause when it also throws the part too fast
     if coupling.enabled != 0:
         stretch = wp.length(wp.transform_get_translation(Xt) - p)
         if stretch > coupling.max_stretch or wp.length(rotation_error(wp.transform_get_rotation(Xt), q)) > coupling.max_angle:
             status[tid] = STATUS_COUPLING
             return
+    if wp.length(v) > prm.max_speed:
+        status[tid] = STATUS_SPEED
+        return
     body_q[tid] = wp.transform(p, q)
     body_qd[tid] = wp.spatial_vector(v, w)
     cache_pose[tid] = Xc
