@@ -11,7 +11,7 @@ checkpoint: null       # null: the skill shipped for the task (skill_controller/
 robot: null            # null: the cell's robot; e.g. ur10 (125 Hz), ur10e (500 Hz)
 trials: 16             # held-out mixed starts (the task's start sampler, a seed disjoint from training)
 batch: 1000            # arms simulated at once
-time_limit: 30.0       # s (section 5.3: 60)
+time_limit: 20.0       # s (section 5.3's experiments: 60)
 free_part: true        # the same checkpoint on the same starts in the free-part simulator (transfer ratio)
 seed: 0                # starts, belief errors, sensor noise and the skill's sampling derive from it
 threads: 2
