@@ -164,7 +164,8 @@ class ArmHeldPlant:
         cell: the robot cell.
         num_worlds: B.
         device: torch/Warp device.
-        threads: CPU threads of the simulator (see :class:`~warp_assembly.sim.AssemblySim`).
+        threads: CPU threads of the simulator (see :class:`~warp_assembly.sim.AssemblySim`); ``None``: one below
+            256 worlds (a thread pool costs more than it saves there), else every core.
     """
 
     def __init__(self, task: AssemblyTask, cell: CellConfig, num_worlds: int, device: str = "cpu",
@@ -187,6 +188,8 @@ class ArmHeldPlant:
         self._chain = ChainModel(self.robot, VirtualModel(1.0))
         params = replace(task.sim_params, frame_dt=self.period, substeps=cell.substeps,
                          d_lin=float(cell.held_damping[0]), d_rot=float(cell.held_damping[1]))
+        if threads is None and self.num_worlds < 256:
+            threads = 1
         self.sim = AssemblySim(task, self.num_worlds, params=params, device=str(device), threads=threads,
                                coupling=cell.coupling, nonfinite_input="flag")
         self.sensor = WristSensor(cell.sensor, self.num_worlds, self.period, device=self.device)
@@ -265,10 +268,10 @@ class ArmHeldPlant:
                                 self._vmax)
         self._update_kinematics()
         x, xd = self._target()
-        s = self.sim.step(self._no_wrench, x, xd)
+        self.sim.step(self._no_wrench, x, xd, export=False)
         # the coupling's wrench on the part (O axes, about A) is what the flange exerts on its tool
         R = self.T_B_O[:3, :3].expand(self.num_worlds, 3, 3)
-        w = s.coupling_wrench.to(F64)
+        w = self.sim.coupling_wrench.to(F64)
         self._wrench = torch.cat([(R @ w[:, :3, None])[..., 0], (R @ w[:, 3:, None])[..., 0]], dim=1)
         self.time += self.period
 

@@ -10,5 +10,6 @@ q_seed: [-0.3852, -1.5759, 2.2881, -0.7123, 1.1856, 1.5708]   # IK of the nomina
 substeps: 1
 held_damping: [0.1, 1.0e-4]
 servo: {bandwidth_hz: 20.0, damping_ratio: 1.0, substeps: 2, latency_cycles: 1}
-coupling: {k_lin: 5.0e4, k_rot: 2.0e3, c_lin: 200.0, c_rot: 2.0, max_stretch: 0.02, max_angle: 0.2}
+# the 10 kg, 0.27 kg m^2 cube on the same structure: dampers near critical for its mass (zeta ~ 1.4 and 1.1)
+coupling: {k_lin: 5.0e4, k_rot: 2.0e3, c_lin: 2000.0, c_rot: 50.0, max_stretch: 0.02, max_angle: 0.2}
 sensor: {force_noise: 0.2, torque_noise: 0.005, force_bias: [0, 0, 0], torque_bias: [0, 0, 0], cutoff_hz: 200.0}

@@ -238,13 +238,14 @@ class AssemblySim:
             self.time = 0.0
         return self.state()
 
-    def step(self, f_h, target_x=None, target_x_dot=None) -> SimState:
+    def step(self, f_h, target_x=None, target_x_dot=None, export: bool = True) -> SimState | None:
         """Advance every world by one frame (``params.frame_dt``, 10 ms) under the wrench ``f_h`` (B, 6).
 
         With a coupling, ``target_x`` (B, 7) is the pose of the coupling target (where the holder puts
         A) in O at the end of the frame and ``target_x_dot`` (B, 6) its twist ``[v, omega]`` in O; worlds
         with a non-finite target are flagged ``nonfinite_input``. Worlds flagged unstable stay frozen (and
-        keep their flag) until reset.
+        keep their flag) until reset. ``export=False`` skips building the returned state (a caller stepping at a
+        robot's rate reads :attr:`coupling_wrench` every cycle and :meth:`state` only when it needs it).
         """
         if (self.coupling is None) != (target_x is None and target_x_dot is None):
             raise ValueError("a coupled simulator needs target_x and target_x_dot every step, a free one neither"
@@ -278,7 +279,12 @@ class AssemblySim:
             list(self._pool.map(launch, self._chunks))
         self.time += self.params.frame_dt
         self.world_time += self.params.frame_dt
-        return self.state()
+        return self.state() if export else None
+
+    @property
+    def coupling_wrench(self) -> torch.Tensor:
+        """(B, 6) view: wrench the coupling target exerted on the part over the last frame (O axes, about A)."""
+        return wp.to_torch(self._coupling_wrench)
 
     def state(self) -> SimState:
         """The current frame (copies: later steps do not change a returned state)."""
