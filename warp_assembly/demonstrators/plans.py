@@ -158,7 +158,56 @@ def generic_plan(task: AssemblyTask) -> IntentPlan:
     )  # fmt: skip
 
 
-PLANS = {"toy_brick": toy_brick_plan}
+def satellite_cube_plan(task: AssemblyTask) -> IntentPlan:
+    """The satellite module (section 5.3.1): a 400 mm cube into the middle slot of a rack along -x.
+
+    What a person sees: the slot's mouth at x = 200 mm (A's origin is the cube's centre), and that the
+    interface plates only clear one another (4 mm, about 2 degrees) when the cube is square and centred.
+    So: *line up* in front of the mouth (centred within a few mm, square to the slot), *enter* the mouth
+    up to where the side plates meet (the body has 12 mm clearance there), keeping it square, then *seat*
+    it on the back plate. Searches when a plate catches: yaw/pitch wiggles and tilts of about a degree,
+    lateral presses, backing off to the mouth.
+    """
+    mm = 1e-3
+    deg = math.pi / 180.0
+    names = ("line_up", "enter", "plates", "seat")
+    waypoints = _t([
+        [0.47, 0, 0, 0, 0, 0],
+        [0.30, 0, 0, 0, 0, 0],
+        [0.17, 0, 0, 0, 0, 0],
+        [-10 * mm, 0, 0, 0, 0, 0],  # push into the seat: the back plate stops it at x = 0
+    ])
+    tolerance = _t([
+        [25 * mm, 1.5 * mm, 1.5 * mm, 0.7 * deg, 0.7 * deg, 0.7 * deg],
+        [30 * mm, 2.0 * mm, 2.0 * mm, 0.8 * deg, 0.8 * deg, 0.8 * deg],
+        [30 * mm, INF, INF, INF, INF, INF],
+        [0, 0, 0, 0, 0, 0],
+    ])
+    jitter = _t([
+        [10 * mm, 0.8 * mm, 0.8 * mm, 0.25 * deg, 0.25 * deg, 0.25 * deg],
+        [10 * mm, 0.6 * mm, 0.6 * mm, 0.2 * deg, 0.2 * deg, 0.2 * deg],
+        [10 * mm, 0.5 * mm, 0.5 * mm, 0.2 * deg, 0.2 * deg, 0.2 * deg],
+        [2 * mm, 0.3 * mm, 0.3 * mm, 0.1 * deg, 0.1 * deg, 0.1 * deg],
+    ])
+    # pushing along the slot gently relative to how firmly the cube is kept centred and square: the
+    # servo's force is bounded as a whole, so a stiff axial term would starve the lateral correction
+    stiffness = _t([
+        [1, 1, 1, 1, 1, 1],
+        [0.06, 1, 1, 1, 1, 1],
+        [0.1, 1, 1, 1, 1, 1],
+        [0.3, 1, 1, 1, 1, 1],
+    ])
+    return IntentPlan(
+        names=names, waypoints=waypoints, tolerance=tolerance, jitter=jitter, stiffness=stiffness,
+        tilt_axes=_t([[0, 0, 1], [0, 1, 0]]), tilt_amplitude=1.0 * deg,
+        wiggle_axes=_t([[0, 0, 1], [0, 1, 0], [1, 0, 0]]),
+        press_dirs=_t([[0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [-1, 0, 0]]),
+        scale=20 * mm, rot_scale=200 * mm,
+        feel_lin=task.sim_params.d_lin, feel_rot=task.sim_params.d_rot,
+    )  # fmt: skip
+
+
+PLANS = {"toy_brick": toy_brick_plan, "satellite_cube": satellite_cube_plan}
 
 
 def plan_for_task(task: AssemblyTask) -> IntentPlan:
