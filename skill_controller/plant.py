@@ -263,10 +263,18 @@ class ArmHeldPlant:
 
     def step(self, q_cmd: torch.Tensor) -> None:
         """Receive the joint command ``q_cmd`` ``(B, dof)`` (rad) and advance one control period."""
+        self.servo_and_kinematics(q_cmd)
+        self.simulate()
+
+    def servo_and_kinematics(self, q_cmd: torch.Tensor) -> None:
+        """First half of :meth:`step`: the servos move over one period; flange pose and twist follow."""
         self.robot.check_q(q_cmd, "q_cmd")
         self.servo = servo_step(self.servo, q_cmd, self.period, self.cell.servo, self.robot.lower, self.robot.upper,
                                 self._vmax)
         self._update_kinematics()
+
+    def simulate(self) -> None:
+        """Second half of :meth:`step`: the held part follows the flange over the same period."""
         x, xd = self._target()
         self.sim.step(self._no_wrench, x, xd, export=False)
         # the coupling's wrench on the part (O axes, about A) is what the flange exerts on its tool
