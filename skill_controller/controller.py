@@ -27,12 +27,11 @@ import torch
 
 from fdcc_batched.control.config import free_force_control
 from fdcc_batched.control.controller import FDCC, ControllerState
+from fdcc_batched.control.pose import matrix_from_pose
 from skill_model.model import SkillModel
 from skill_model.policy import MODES, SkillPolicy
 from warp_assembly.sim.pose import quat_from_rotvec
 from warp_assembly.tasks.base import AssemblyTask
-
-from fdcc_batched.control.pose import matrix_from_pose
 
 from .frames import part_pose, part_twist, skill_wrench_to_base
 from .plant import ArmHeldPlant, Measurement

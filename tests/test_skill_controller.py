@@ -10,7 +10,6 @@ import pytest
 import torch
 
 from fdcc_batched.control.frames import offset_jacobian
-from fdcc_batched.control.pose import matrix_from_pose
 from fdcc_batched.plant.servo import ServoConfig
 from fdcc_batched.robot import load_robot
 from skill_controller import ArmHeldPlant, CellConfig, SensorConfig
