@@ -43,12 +43,50 @@ def test_mesh_grid_sdf_agrees_with_analytic(tmp_path):
     peg = make_task("peg_in_hole", size=None, peg_width=0.008, clearance=1e-4)
     path = tmp_path / "plate.stl"
     peg.passive.mesh.export(path)
-    grid = Part.from_mesh_file("plate", str(path), spacing=0.002, grid_resolution=3e-4)
+    grid = Part.from_mesh_file("plate", str(path), spacing=0.002, grid_resolution=3e-4, contact_sdf="grid")
     rng = np.random.default_rng(2)
-    pts = rng.uniform([-0.012, -0.012, -0.02], [0.012, 0.012, 0.01], size=(2000, 3))
+    # inside the grid's box (the plate's top is at z = 5 mm): outside it the grid gives a bound, tested below
+    pts = rng.uniform([-0.012, -0.012, -0.02], [0.012, 0.012, 0.0055], size=(2000, 3))
     near = np.abs(peg.passive.sdf(pts)) < 0.004
     err = np.abs(grid.sdf(pts[near]) - peg.passive.sdf(pts[near]))
     assert np.percentile(err, 95) < 1e-4
+
+
+def test_grid_sdf_outside_its_box_is_a_lower_bound(tmp_path):
+    # issue 10's defect: "distance to the grid box + border value" overestimated beside the box, and the
+    # broad phase culled a tilted peg touching the plate; the true distance must never be exceeded
+    peg = make_task("peg_in_hole", size=None, peg_width=0.008, clearance=1e-4)
+    path = tmp_path / "plate.stl"
+    peg.passive.mesh.export(path)
+    grid = Part.from_mesh_file("plate", str(path), spacing=0.002, grid_resolution=5e-4, contact_sdf="grid")
+    rng = np.random.default_rng(4)
+    pts = rng.uniform([-0.03, -0.03, 0.0066], [0.03, 0.03, 0.03], size=(2000, 3))  # above the grid box (z <= 6.5 mm)
+    _, true, _ = trimesh.proximity.closest_point(peg.passive.mesh, pts)  # exact (the analytic CSG is a bound too)
+    assert (grid.sdf(pts) <= true + 1e-6).all()
+
+
+@pytest.mark.parametrize("resolution", [5e-4, 2.5e-4])
+def test_mesh_sdf_is_exact_near_the_surface_and_a_lower_bound_beyond(tmp_path, resolution):
+    peg = make_task("peg_in_hole", size=None, peg_width=0.008, clearance=1e-4, shape="square")
+    path = tmp_path / "plate.stl"
+    peg.passive.mesh.export(path)
+    # 2.5e-4 m failed as a dense grid ("too large"): exact queries have no size limit
+    part = Part.from_mesh_file("plate", str(path), spacing=0.002, grid_resolution=resolution)
+    rng = np.random.default_rng(3)
+    pts = rng.uniform([-0.025, -0.025, -0.03], [0.025, 0.025, 0.02], size=(3000, 3))
+    # and points hugging the hole's walls, rim edges and corners, where grids are wrong
+    surf, _ = trimesh.sample.sample_surface(peg.passive.mesh, 3000, seed=5)
+    pts = np.concatenate([pts, surf + rng.normal(0.0, 2e-4, surf.shape)])
+    d = part.sdf(pts)
+    # the reference: inside, the analytic CSG (exact there for a box minus a box); outside, the mesh's exact
+    # closest-point distance (the CSG is only a bound outside, next to the cut)
+    true = peg.passive.sdf(pts)
+    outside = true > 0.0
+    true[outside] = trimesh.proximity.closest_point(peg.passive.mesh, pts[outside])[1]
+    band = np.abs(true) < 5e-4
+    assert band.sum() > 1000
+    assert np.abs(d[band] - true[band]).max() < 2e-6
+    assert (d <= true + 2e-6).all() and (d[true > 0] > 0).all()
 
 
 @wp.kernel

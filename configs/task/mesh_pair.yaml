@@ -7,6 +7,7 @@ kwargs:
   grasp_point: [0.0, 0.0, 0.0]
   scale: 1.0
   spacing: 0.001
+  contact_sdf: mesh       # exact BVH queries; "grid" samples a dense SDF every grid_resolution m
   grid_resolution: 4.0e-4
   start:  # the shaft's tip just above the hub, the key roughly aligned (yaw up to 6 deg: it may catch)
     nominal: [0.0, 0.0, 0.014]

@@ -1,7 +1,7 @@
 """Assembly parts: solid description, visual mesh, SDF on a device and contact sample points.
 
-A part is either built from primitives (fast analytic SDF) or loaded from a triangle mesh (sampled SDF
-grid). Both give a watertight visual mesh (primitives through manifold3d's exact CSG), from which the
+A part is either built from primitives (fast analytic SDF) or loaded from a triangle mesh (exact BVH
+queries of the mesh, or a sampled SDF grid for coarse parts). Both give a watertight visual mesh (primitives through manifold3d's exact CSG), from which the
 contact samples are drawn: evenly spread surface points plus points along sharp edges (rims, corners),
 so edge-to-edge contact is caught. Samples are grouped into small spatial clusters with a bounding
 sphere for the kernels' broad phase.
@@ -17,9 +17,10 @@ import numpy as np
 import trimesh
 import warp as wp
 
-from warp_assembly.geometry.sdf import SdfShape, mesh_sdf_grid_kernel, sdf_eval_kernel
+from warp_assembly.geometry.sdf import GRID_MARGIN, SdfShape, mesh_sdf_grid_kernel, sdf_eval_kernel
 
 _KINDS = {"box": 0, "cylinder": 1}
+MAX_GRID_CELLS = 64**3 * 8  # 8 MiB of float32 per part and device
 _OPS = {"union": 0, "subtract": 1}
 
 
@@ -78,6 +79,8 @@ class Part:
         primitives: analytic description (empty for mesh parts).
         surface_points: (S, 3) evenly spread surface samples.
         edge_points: (E, 3) samples along sharp edges.
+        grid_resolution: m, the SDF grid's spacing (mesh parts with ``contact_sdf="grid"``).
+        contact_sdf: mesh parts: ``"mesh"`` (exact BVH queries, default) or ``"grid"`` (dense sampled grid).
     """
 
     name: str
@@ -86,7 +89,9 @@ class Part:
     surface_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     edge_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     grid_resolution: float = 0.0
+    contact_sdf: str = "mesh"
     _shapes: dict = field(default_factory=dict, repr=False)  # SdfShape per device, built once
+    _meshes: dict = field(default_factory=dict, repr=False)  # wp.Mesh per device: the BVH must outlive the shape
 
     @staticmethod
     def from_primitives(name: str, primitives: list[Primitive], spacing: float,
@@ -99,8 +104,11 @@ class Part:
 
     @staticmethod
     def from_mesh_file(name: str, path: str, spacing: float, grid_resolution: float, scale: float = 1.0,
-                       face_spacing: float | None = None) -> "Part":
-        """Load an STL/OBJ/PLY mesh (units: m after ``scale``) as a part with a sampled SDF grid."""
+                       face_spacing: float | None = None, contact_sdf: str = "mesh") -> "Part":
+        """Load an STL/OBJ/PLY mesh (units: m after ``scale``) as a part whose contact queries the mesh
+        exactly (``contact_sdf="mesh"``) or a sampled SDF grid of spacing ``grid_resolution`` (``"grid"``)."""
+        if contact_sdf not in ("mesh", "grid"):
+            raise ValueError(f"contact_sdf must be 'mesh' (exact BVH queries) or 'grid', got {contact_sdf!r}")
         if not os.path.isfile(path):
             raise FileNotFoundError(f"mesh file for part {name!r} not found: {path}")
         try:
@@ -114,9 +122,9 @@ class Part:
             raise ValueError(
                 f"mesh {path!r} is not watertight: inside/outside (the SDF sign) is undefined; repair it first"
             )
-        if grid_resolution <= 0.0:
+        if contact_sdf == "grid" and grid_resolution <= 0.0:
             raise ValueError(f"grid_resolution must be > 0 m, got {grid_resolution}")
-        part = Part(name=name, mesh=mesh, grid_resolution=grid_resolution)
+        part = Part(name=name, mesh=mesh, grid_resolution=grid_resolution, contact_sdf=contact_sdf)
         part._sample(spacing, face_spacing)
         return part
 
@@ -184,36 +192,54 @@ class Part:
             s.grid = wp.zeros((2, 2, 2), dtype=wp.float32, device=device)
             s.grid_origin = wp.vec3(0.0)
             s.grid_spacing = 1.0
+            s.mesh = 0
+            s.grid_error = 0.0
         else:
-            s.prim_type = wp.array([2], dtype=wp.int32, device=device)
+            s.prim_type = wp.array([3 if self.contact_sdf == "mesh" else 2], dtype=wp.int32, device=device)
             s.prim_op = wp.array([0], dtype=wp.int32, device=device)
             s.prim_xform = wp.array([wp.transform_identity()], dtype=wp.transform, device=device)
             s.prim_xform_inv = wp.array([wp.transform_identity()], dtype=wp.transform, device=device)
             s.prim_aligned = wp.array([1], dtype=wp.int32, device=device)
             s.prim_params = wp.zeros(1, dtype=wp.vec4, device=device)
             s.count = 1
-            origin, grid = self._mesh_grid(device)
+            # both modes sample the grid; with "mesh" it only filters the exact BVH queries, so it may be coarse
+            origin, grid, h = self._mesh_grid(device)
             s.grid = grid
             s.grid_origin = wp.vec3(*origin)
-            s.grid_spacing = self.grid_resolution
+            s.grid_spacing = h
+            s.mesh = self._warp_mesh(device).id if self.contact_sdf == "mesh" else 0
+            s.grid_error = float(np.sqrt(3.0) * h + 1e-6)  # + float32 rounding of the node values
         return s
 
+    def _warp_mesh(self, device: str) -> wp.Mesh:
+        """The part's triangle mesh with its BVH on ``device`` (kept alive by the part)."""
+        if device not in self._meshes:
+            self._meshes[device] = wp.Mesh(
+                points=wp.array(self.mesh.vertices, dtype=wp.vec3, device=device),
+                indices=wp.array(self.mesh.faces.reshape(-1), dtype=wp.int32, device=device),
+            )
+        return self._meshes[device]
+
     def _mesh_grid(self, device: str):
-        h = self.grid_resolution
-        lo = self.mesh.bounds[0] - 3 * h
-        hi = self.mesh.bounds[1] + 3 * h
-        n = np.ceil((hi - lo) / h).astype(int) + 1
-        if np.prod(n) > 64**3 * 8:
-            raise ValueError(f"SDF grid {tuple(n)} for part {self.name!r} too large; raise grid_resolution")
-        mesh = wp.Mesh(
-            points=wp.array(self.mesh.vertices, dtype=wp.vec3, device=device),
-            indices=wp.array(self.mesh.faces.reshape(-1), dtype=wp.int32, device=device),
-        )
+        """``(origin, grid, spacing)``: the SDF sampled every ``grid_resolution`` m around the mesh. As the
+        exact queries' filter (``contact_sdf="mesh"``) a grid too large is coarsened until it fits (accuracy
+        unchanged, only more queries); as the contact SDF itself (``"grid"``) that is an error."""
+        h = self.grid_resolution if self.grid_resolution > 0.0 else float(np.max(self.mesh.extents)) / 64
+        while True:
+            lo = self.mesh.bounds[0] - GRID_MARGIN * h
+            hi = self.mesh.bounds[1] + GRID_MARGIN * h
+            n = np.ceil((hi - lo) / h).astype(int) + 1
+            if np.prod(n) <= MAX_GRID_CELLS:
+                break
+            if self.contact_sdf == "grid":
+                raise ValueError(f"SDF grid {tuple(n)} for part {self.name!r} too large; raise grid_resolution "
+                                 f"or use contact_sdf='mesh' (exact at any size)")
+            h *= 1.25
+        mesh = self._warp_mesh(device)
         grid = wp.zeros(tuple(int(v) for v in n), dtype=wp.float32, device=device)
         max_dist = float(np.linalg.norm(hi - lo))
         wp.launch(mesh_sdf_grid_kernel, dim=grid.shape, inputs=[mesh.id, wp.vec3(*lo), h, max_dist, grid], device=device)
-        wp.synchronize_device(device)  # the BVH (``mesh``) must outlive the launch
-        return lo, grid
+        return lo, grid, h
 
     def sdf(self, points: np.ndarray, device: str = "cpu") -> np.ndarray:
         """Signed distance (m) of (N, 3) points in the part frame; negative inside."""

@@ -4,7 +4,9 @@ A part's solid is a constructive sequence of primitives, each placed by a transf
 frame: ``union`` takes ``min(d, d_i)``, ``subtract`` takes ``max(d, -d_i)``. With exact primitive
 distances this never overestimates the true distance, which the contact broad phase relies on
 (a cluster of sample points whose centre is farther than its radius cannot touch). Arbitrary CAD
-parts use a sampled distance grid with trilinear interpolation (``PRIM_GRID``).
+parts use exact queries of the triangle mesh's BVH (``PRIM_MESH``: closest point, sign from the
+angle-weighted pseudo-normal, so distance, sign and normal are exact for a watertight mesh at any
+scale) or, for coarse parts, a sampled distance grid with trilinear interpolation (``PRIM_GRID``).
 """
 
 from __future__ import annotations
@@ -14,11 +16,13 @@ import warp as wp
 PRIM_BOX = wp.constant(0)
 PRIM_CYLINDER = wp.constant(1)
 PRIM_GRID = wp.constant(2)
+PRIM_MESH = wp.constant(3)
 
 OP_UNION = wp.constant(0)
 OP_SUBTRACT = wp.constant(1)
 
 SDF_FAR = wp.constant(1.0e6)
+GRID_MARGIN = wp.constant(3)  # cells between a part's bounding box and its grid's border (Part._mesh_grid)
 
 
 @wp.struct
@@ -26,7 +30,9 @@ class SdfShape:
     """One part's solid, in its own frame.
 
     ``params`` per primitive: box ``(hx, hy, hz, 0)`` half extents; cylinder ``(r, h, 0, 0)`` radius and
-    half height along the local z axis; grid ``(0, 0, 0, 0)`` (the grid arrays below are used).
+    half height along the local z axis; grid and mesh ``(0, 0, 0, 0)`` (the fields below are used).
+    ``mesh``: ``wp.Mesh.id`` of the part's triangle mesh (``PRIM_MESH``; 0 otherwise), whose exact queries
+    the grid filters; ``grid_error`` (m) bounds the grid's interpolation error, ``sqrt(3) grid_spacing``.
     """
 
     prim_type: wp.array(dtype=wp.int32)
@@ -39,6 +45,8 @@ class SdfShape:
     grid: wp.array3d(dtype=wp.float32)
     grid_origin: wp.vec3
     grid_spacing: wp.float32
+    mesh: wp.uint64
+    grid_error: wp.float32
 
 
 @wp.func
@@ -59,7 +67,11 @@ def sdf_cylinder(p: wp.vec3, radius: float, half_height: float) -> float:
 
 @wp.func
 def sdf_grid(shape: SdfShape, p: wp.vec3) -> float:
-    """Trilinear interpolation of the sampled grid; outside it, distance to the grid box plus the border value."""
+    """Trilinear interpolation of the sampled grid; outside it a lower bound, ``b - e - sqrt(3) h`` with
+    ``e`` the distance to the grid box and ``b`` the value at the nearest grid point (1-Lipschitz; ``b + e``
+    overestimates whenever the nearest surface point is not straight across, and the broad phase then
+    declared touching parts clear: issue 10's tilted pegs fell 1.3 mm into the plate undetected), raised
+    to the distance to the solid's bounding box (``GRID_MARGIN`` cells inside the grid's), exact straight across."""
     u = (p - shape.grid_origin) / shape.grid_spacing
     nx = shape.grid.shape[0]
     ny = shape.grid.shape[1]
@@ -79,7 +91,50 @@ def sdf_grid(shape: SdfShape, p: wp.vec3) -> float:
     c11 = wp.lerp(shape.grid[i, j + 1, k + 1], shape.grid[i + 1, j + 1, k + 1], fx)
     d = wp.lerp(wp.lerp(c00, c10, fy), wp.lerp(c01, c11, fy), fz)
     outside = wp.length(wp.vec3(u[0] - cx, u[1] - cy, u[2] - cz)) * shape.grid_spacing
-    return d + outside
+    if outside > 0.0:
+        # the solid lies GRID_MARGIN cells inside the grid's box: the distance to that inner box is a bound
+        m = float(GRID_MARGIN)
+        ix = u[0] - wp.clamp(u[0], m, float(nx - 1) - m)
+        iy = u[1] - wp.clamp(u[1], m, float(ny - 1) - m)
+        iz = u[2] - wp.clamp(u[2], m, float(nz - 1) - m)
+        # and the nearest node's value less the way there and the interpolation's error (sqrt(3) cells)
+        return wp.max(wp.length(wp.vec3(ix, iy, iz)) * shape.grid_spacing, d - outside - 1.7321 * shape.grid_spacing)
+    return d
+
+
+@wp.func
+def sdf_mesh(shape: SdfShape, p: wp.vec3) -> float:
+    """Exact signed distance to the watertight mesh within the grid's error band of the surface, a
+    positive lower bound beyond it.
+
+    The coarse grid (exact distances at its nodes, 1-Lipschitz) is within ``grid_error = sqrt(3) h`` of
+    the true distance everywhere, so a grid value above that proves the point outside and the BVH query
+    (about 1 µs, 50x a grid lookup) is spent only on points near or inside the surface, with a search
+    radius the grid bounds (``4 grid_error`` covers the exterior extension too)."""
+    g = sdf_grid(shape, p)
+    if g > shape.grid_error:
+        return g - shape.grid_error
+    max_dist = wp.abs(g) + 4.0 * shape.grid_error
+    q = wp.mesh_query_point_sign_normal(shape.mesh, p, max_dist)
+    if not q.result:
+        return max_dist
+    c = wp.mesh_eval_position(shape.mesh, q.face, q.u, q.v)
+    return q.sign * wp.length(p - c)
+
+
+@wp.func
+def sdf_mesh_grad(shape: SdfShape, p: wp.vec3) -> wp.vec3:
+    """Outward unit gradient of the mesh SDF: along ``p - closest`` (the exact gradient, also at edges
+    and corners, where a face normal would be wrong), the face normal on the surface itself."""
+    q = wp.mesh_query_point_sign_normal(shape.mesh, p, wp.abs(sdf_grid(shape, p)) + 4.0 * shape.grid_error)
+    if not q.result:
+        return wp.vec3(0.0, 0.0, 1.0)
+    c = wp.mesh_eval_position(shape.mesh, q.face, q.u, q.v)
+    delta = p - c
+    dist = wp.length(delta)
+    if dist > 1.0e-9:
+        return delta * (q.sign / dist)
+    return wp.mesh_eval_face_normal(shape.mesh, q.face)
 
 
 @wp.func
@@ -100,6 +155,8 @@ def sdf_primitive(shape: SdfShape, i: int, p_part: wp.vec3) -> float:
         return sdf_box(p, wp.vec3(prm[0], prm[1], prm[2]))
     if kind == PRIM_CYLINDER:
         return sdf_cylinder(p, prm[0], prm[1])
+    if kind == PRIM_MESH:
+        return sdf_mesh(shape, p)
     return sdf_grid(shape, p)
 
 
@@ -145,6 +202,8 @@ def sdf_primitive_grad(shape: SdfShape, i: int, p_part: wp.vec3, eps: float) -> 
         g = sdf_box_grad(p, wp.vec3(prm[0], prm[1], prm[2]))
     elif kind == PRIM_CYLINDER:
         g = sdf_cylinder_grad(p, prm[0], prm[1])
+    elif kind == PRIM_MESH:
+        g = sdf_mesh_grad(shape, p)
     else:
         ex = wp.vec3(eps, 0.0, 0.0)
         ey = wp.vec3(0.0, eps, 0.0)
@@ -209,7 +268,8 @@ def sdf_contact_normal_masked(shape: SdfShape, p: wp.vec3, eps: float, mask: int
     penetrating samples, so the cheap ``sdf_eval`` does the culling."""
     d = SDF_FAR
     owner = int(0)
-    for i in range(shape.count):
+    # a single primitive (mesh and grid parts) owns every point: no extra query to find it
+    for i in range(wp.where(shape.count > 1, shape.count, 0)):
         if (mask >> i) & 1:
             di = sdf_primitive(shape, i, p)
             if shape.prim_op[i] == OP_UNION:

@@ -22,6 +22,11 @@ STATUS_NONFINITE_INPUT = wp.constant(1)
 STATUS_NONFINITE_STATE = wp.constant(2)
 STATUS_PENETRATION = wp.constant(3)
 STATUS_SPEED = wp.constant(4)
+STATUS_DEPTH_JUMP = wp.constant(5)
+# a sample's depth grows at most by the motion of the part (SDFs are 1-Lipschitz): a deeper new contact was
+# missed before, a defect that flags the world; the factor and the slack cover float rounding and grids
+DEPTH_JUMP_FACTOR = wp.constant(2.0)
+DEPTH_JUMP_SLACK = wp.constant(2.0e-5)
 
 
 @wp.struct
@@ -109,6 +114,9 @@ def frame_kernel(
     wrench_t = wp.vec3(0.0)
     deepest = float(0.0)
     touching = int(0)
+    # the previous frame's deepest sample: no sample can be deeper than that plus the motion since
+    prev_deepest = max_depth[tid]
+    jumped = int(0)
 
     # Cluster masks are cached across substeps and frames: computed at a pose for balls padded by
     # `cache_pad`, they stay conservative until the part has moved (|dp| + angle * reach) more than that.
@@ -116,6 +124,8 @@ def frame_kernel(
     Xc = cache_pose[tid]
 
     for _s in range(prm.substeps):
+        allowed = prev_deepest + DEPTH_JUMP_SLACK + DEPTH_JUMP_FACTOR * h * (wp.length(v) + wp.length(w) * prm.reach)
+        sub_deepest = float(0.0)
         R = wp.quat_to_matrix(q)
         I_world = R * wp.diag(prm.inertia) * wp.transpose(R)
         sys = base_system(prm.mass, I_world, prm.d_lin, prm.d_rot, h, v, w, f_ext, t_ext)
@@ -154,7 +164,7 @@ def frame_kernel(
                             n = sdf_contact_normal_masked(passive, x, prm.normal_eps, mask)
                             sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
                                                     prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
-                            deepest = wp.max(deepest, d)
+                            sub_deepest = wp.max(sub_deepest, d)
                             touching += 1
             # passive edge samples against the active solid (normal: into the active part's outside, negated)
             Rt = wp.transpose(R)
@@ -180,8 +190,12 @@ def frame_kernel(
                             r = e - p
                             sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
                                                     prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
-                            deepest = wp.max(deepest, d)
+                            sub_deepest = wp.max(sub_deepest, d)
                             touching += 1
+        if sub_deepest > allowed:
+            jumped = 1
+        deepest = wp.max(deepest, sub_deepest)
+        prev_deepest = sub_deepest
 
         u = solve_blocks(sys.P, sys.Q, sys.R, sys.b1, sys.b2)
         v_new = wp.spatial_top(u)
@@ -203,6 +217,10 @@ def frame_kernel(
         return
     if deepest > prm.max_penetration:
         status[tid] = STATUS_PENETRATION
+        return
+    if jumped != 0:
+        max_depth[tid] = deepest  # kept for the report: how deep the missed contact was found
+        status[tid] = STATUS_DEPTH_JUMP
         return
     if wp.length(v) > prm.max_speed:
         status[tid] = STATUS_SPEED

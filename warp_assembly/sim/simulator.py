@@ -24,7 +24,7 @@ from warp_assembly.sim.pose import quat_angle
 if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run time would be circular
     from warp_assembly.tasks.base import AssemblyTask
 
-STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed"}
+STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed", 5: "depth_jump"}
 
 
 @dataclass

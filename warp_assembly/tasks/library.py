@@ -178,7 +178,7 @@ def satellite_cube(clearance: float = 4.0e-3, spacing: float = 0.02, face_spacin
 
 def mesh_pair(passive_mesh: str, active_mesh: str, goal_pose=(0, 0, 0, 1, 0, 0, 0), grasp_point=(0, 0, 0),
               scale: float = 1.0, spacing: float = 0.001, grid_resolution: float = 5e-4,
-              sim: dict | None = None, start: dict | None = None) -> AssemblyTask:
+              contact_sdf: str = "mesh", sim: dict | None = None, start: dict | None = None) -> AssemblyTask:
     """Any two CAD meshes (STL/OBJ/PLY): ``goal_pose`` is the pose ``[x, y, z, qw, qx, qy, qz]`` of the active
     mesh's frame in the passive mesh's frame when assembled; ``grasp_point`` (3,) m in the active mesh's
     frame is A's origin (the centre of mass of section 3.2.3). ``assets:NAME`` names a shipped mesh."""
@@ -192,8 +192,8 @@ def mesh_pair(passive_mesh: str, active_mesh: str, goal_pose=(0, 0, 0, 1, 0, 0, 
     T_O_passive = np.linalg.inv(T_goal @ T_grasp)  # passive mesh frame expressed in O
     T_A_active = np.linalg.inv(T_grasp)
     passive_mesh, active_mesh = asset_path(passive_mesh), asset_path(active_mesh)
-    passive = Part.from_mesh_file("passive", passive_mesh, spacing, grid_resolution, scale)
-    active = Part.from_mesh_file("active", active_mesh, spacing, grid_resolution, scale)
+    passive = Part.from_mesh_file("passive", passive_mesh, spacing, grid_resolution, scale, contact_sdf=contact_sdf)
+    active = Part.from_mesh_file("active", active_mesh, spacing, grid_resolution, scale, contact_sdf=contact_sdf)
     passive = _transformed(passive, T_O_passive)
     active = _transformed(active, T_A_active)
     # a default approach along +z from above the goal; real pairs set `start` (nominal, ranges) in their config
@@ -216,7 +216,7 @@ def asset_path(path: str) -> str:
 def _transformed(part: Part, T: np.ndarray) -> Part:
     mesh = part.mesh.copy()
     mesh.apply_transform(T)
-    rebuilt = Part(name=part.name, mesh=mesh, grid_resolution=part.grid_resolution)
+    rebuilt = Part(name=part.name, mesh=mesh, grid_resolution=part.grid_resolution, contact_sdf=part.contact_sdf)
     rebuilt.surface_points = trimesh.transform_points(part.surface_points, T)
     rebuilt.edge_points = trimesh.transform_points(part.edge_points, T)
     return rebuilt
