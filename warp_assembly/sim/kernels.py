@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from warp_assembly.geometry.sdf import SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
+from warp_assembly.geometry.sdf import SDF_FAR, SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
 from warp_assembly.sim.convention import thesis_to_transform, transform_to_thesis, vec7
 from warp_assembly.sim.contact import add_point_contact, base_system, integrate_pose, solve_blocks
 
@@ -114,7 +114,8 @@ def frame_kernel(
     wrench_t = wp.vec3(0.0)
     deepest = float(0.0)
     touching = int(0)
-    # the previous frame's deepest sample: no sample can be deeper than that plus the motion since
+    # the previous frame's deepest sample: no sample can be deeper than that plus the motion since;
+    # negative right after a reset, when a start pose's own penetration is the baseline, not a defect
     prev_deepest = max_depth[tid]
     jumped = int(0)
 
@@ -125,6 +126,8 @@ def frame_kernel(
 
     for _s in range(prm.substeps):
         allowed = prev_deepest + DEPTH_JUMP_SLACK + DEPTH_JUMP_FACTOR * h * (wp.length(v) + wp.length(w) * prm.reach)
+        if prev_deepest < 0.0:
+            allowed = SDF_FAR
         sub_deepest = float(0.0)
         R = wp.quat_to_matrix(q)
         I_world = R * wp.diag(prm.inertia) * wp.transpose(R)

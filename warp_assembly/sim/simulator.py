@@ -215,7 +215,7 @@ class AssemblySim:
                   outputs=[self._body_q, self._body_qd, self._status])
         m = mask.bool()
         wp.to_torch(self._wrench)[m] = 0.0
-        wp.to_torch(self._depth)[m] = 0.0
+        wp.to_torch(self._depth)[m] = -1.0  # "no previous frame": the start's own penetration is no jump
         wp.to_torch(self._count)[m] = 0
         wp.to_torch(self._cache_valid)[m] = 0
         self.world_time[m] = 0.0
@@ -264,7 +264,7 @@ class AssemblySim:
             x=wp.to_torch(self._x).clone(),
             x_dot=wp.to_torch(self._x_dot).clone(),
             contact_wrench=wp.to_torch(self._wrench).clone(),
-            max_depth=wp.to_torch(self._depth).clone(),
+            max_depth=wp.to_torch(self._depth).clamp(min=0.0),
             contacts=wp.to_torch(self._count).clone(),
             status=wp.to_torch(self._status).clone(),
             time=self.time,
