@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from warp_assembly.geometry.sdf import SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
+from warp_assembly.geometry.sdf import SDF_FAR, SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
 from warp_assembly.sim.convention import thesis_to_transform, transform_to_thesis, vec7
 from warp_assembly.sim.contact import add_point_contact, base_system, integrate_pose, solve_blocks
 from warp_assembly.sim.coupling import CouplingParams, add_coupling, coupling_wrench, rotation_error
@@ -25,6 +25,11 @@ STATUS_PENETRATION = wp.constant(3)
 STATUS_SPEED = wp.constant(4)
 STATUS_COUPLING = wp.constant(5)
 STATUS_PARKED = wp.constant(6)  # frozen on purpose by the caller (a finished trial), not an instability
+STATUS_DEPTH_JUMP = wp.constant(7)
+# a sample's depth grows at most by the motion of the part (SDFs are 1-Lipschitz): a deeper new contact was
+# missed before, a defect that flags the world; the factor and the slack cover float rounding and grids
+DEPTH_JUMP_FACTOR = wp.constant(2.0)
+DEPTH_JUMP_SLACK = wp.constant(2.0e-5)
 
 
 @wp.struct
@@ -123,6 +128,10 @@ def frame_kernel(
     w_t = wp.spatial_bottom(ut)
     deepest = float(0.0)
     touching = int(0)
+    # the previous frame's deepest sample: no sample can be deeper than that plus the motion since;
+    # negative right after a reset, when a start pose's own penetration is the baseline, not a defect
+    prev_deepest = max_depth[tid]
+    jumped = int(0)
 
     # Cluster masks are cached across substeps and frames: computed at a pose for balls padded by
     # `cache_pad`, they stay conservative until the part has moved (|dp| + angle * reach) more than that.
@@ -130,6 +139,10 @@ def frame_kernel(
     Xc = cache_pose[tid]
 
     for _s in range(prm.substeps):
+        allowed = prev_deepest + DEPTH_JUMP_SLACK + DEPTH_JUMP_FACTOR * h * (wp.length(v) + wp.length(w) * prm.reach)
+        if prev_deepest < 0.0:
+            allowed = SDF_FAR
+        sub_deepest = float(0.0)
         R = wp.quat_to_matrix(q)
         I_world = R * wp.diag(prm.inertia) * wp.transpose(R)
         sys = base_system(prm.mass, I_world, prm.d_lin, prm.d_rot, h, v, w, f_ext, t_ext)
@@ -176,7 +189,7 @@ def frame_kernel(
                             n = sdf_contact_normal_masked(passive, x, prm.normal_eps, mask)
                             sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
                                                     prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
-                            deepest = wp.max(deepest, d)
+                            sub_deepest = wp.max(sub_deepest, d)
                             touching += 1
             # passive edge samples against the active solid (normal: into the active part's outside, negated)
             Rt = wp.transpose(R)
@@ -202,8 +215,12 @@ def frame_kernel(
                             r = e - p
                             sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
                                                     prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
-                            deepest = wp.max(deepest, d)
+                            sub_deepest = wp.max(sub_deepest, d)
                             touching += 1
+        if sub_deepest > allowed:
+            jumped = 1
+        deepest = wp.max(deepest, sub_deepest)
+        prev_deepest = sub_deepest
 
         u = solve_blocks(sys.P, sys.Q, sys.R, sys.b1, sys.b2)
         v_new = wp.spatial_top(u)
@@ -231,6 +248,10 @@ def frame_kernel(
         return
     if deepest > prm.max_penetration:
         status[tid] = STATUS_PENETRATION
+        return
+    if jumped != 0:
+        max_depth[tid] = deepest  # kept for the report: how deep the missed contact was found
+        status[tid] = STATUS_DEPTH_JUMP
         return
     # an over-stretched coupling is the cause when it also throws the part too fast
     if coupling.enabled != 0:

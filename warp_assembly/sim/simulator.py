@@ -27,7 +27,7 @@ if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run
     from warp_assembly.tasks.base import AssemblyTask
 
 STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed", 5: "coupling",
-                6: "parked"}
+                6: "parked", 7: "depth_jump"}
 PARKED = 6
 
 
@@ -229,7 +229,7 @@ class AssemblySim:
                   outputs=[self._body_q, self._body_qd, self._status])
         m = mask.bool()
         wp.to_torch(self._wrench)[m] = 0.0
-        wp.to_torch(self._depth)[m] = 0.0
+        wp.to_torch(self._depth)[m] = -1.0  # "no previous frame": the start's own penetration is no jump
         wp.to_torch(self._count)[m] = 0
         wp.to_torch(self._cache_valid)[m] = 0
         wp.to_torch(self._coupling_wrench)[m] = 0.0
@@ -294,7 +294,7 @@ class AssemblySim:
             x=wp.to_torch(self._x).clone(),
             x_dot=wp.to_torch(self._x_dot).clone(),
             contact_wrench=wp.to_torch(self._wrench).clone(),
-            max_depth=wp.to_torch(self._depth).clone(),
+            max_depth=wp.to_torch(self._depth).clamp(min=0.0),
             contacts=wp.to_torch(self._count).clone(),
             status=wp.to_torch(self._status).clone(),
             time=self.time,
