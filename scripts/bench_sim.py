@@ -1,25 +1,29 @@
-"""Benchmark: env-frames/s of the batched assembly simulator, every world in contact.
+"""Benchmark: env-frames/s of ours, Newton and native MuJoCo on the same round peg-in-hole, threads equal.
 
-    python scripts/bench_sim.py [--worlds 256 1024 4096] [--frames 30] [--tasks peg_in_hole toy_brick ...]
+    python scripts/bench_sim.py [--worlds 4096] [--threads 2] [--frames 20] [--warm 20] [--repeats 3]
+                                [--engines ours newton mujoco] [--extra-tasks toy_brick satellite_cube mesh_pair]
 
-An env-frame is one 100 Hz frame of one world (all substeps inside). Worlds are first pushed into
-contact (warm-up), then timed under a push + wiggle wrench; median of 5 repeats. In the same run the
-same peg-in-hole on Newton's best stable CPU solver is measured as the reference
-(``warp_assembly.bench.newton_reference``). The last line is one JSON object.
+An env-frame is one 100 Hz frame of one world (2 steps of 5 ms). In one run every engine gets the same
+geometry (``make_task("peg_in_hole")``, the IndustReal 8 mm pair; MuJoCo and Newton with the round hole
+built from 24 boxes), the same start poses (peg 1 mm inside the entry) and the same seeded push + wiggle
+wrench schedule, one array per frame fed to all (``warp_assembly.bench.fair``). ``--warm`` frames are
+stepped untimed, the next ``--frames`` timed; median of ``--repeats`` runs from the start. Worlds flagged
+by their engine or by the common check (non-finite, > 1 m/s, > 2 mm through the plate) are excluded from
+the throughput; the fractions in contact and unstable are printed. ``--extra-tasks`` adds our own
+throughput on other tasks (push + wiggle feedback, not compared). The last line is one JSON object.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import statistics
+import os
 import time
 
 import torch
 from omegaconf import OmegaConf
 
-from warp_assembly.sim import AssemblySim
-from warp_assembly.strategies import push_wrench, wiggle_torque
+from warp_assembly.bench import fair
 from warp_assembly.tasks.library import make_task
 
 TASK_CONFIGS = "configs/task/{}.yaml"
@@ -30,62 +34,89 @@ def load_task(name: str):
     return make_task(cfg.name, **OmegaConf.to_container(cfg.kwargs, resolve=True)), cfg
 
 
-def measure(task, cfg, worlds: int, frames: int, repeats: int, threads: int | None) -> dict:
+def extra_task(name: str, worlds: int, frames: int, threads: int) -> dict:
+    """Our throughput on another task: push + wiggle feedback from the task's own starts (not compared)."""
+    from warp_assembly.sim import AssemblySim
+    from warp_assembly.strategies import push_wrench, wiggle_torque
+
+    task, cfg = load_task(name)
     sim = AssemblySim(task, worlds, threads=threads)
     state = sim.reset(task.sample_start_poses(worlds, torch.Generator().manual_seed(0)))
     axis = None if cfg.strategy_axis is None else tuple(cfg.strategy_axis)
-    aim = tuple(cfg.aim_point)
 
     def wrench(s):
-        return push_wrench(s.x, 20.0, axis, 2e4, aim) + wiggle_torque(sim.time, worlds, 0.5, 2.0)
+        return push_wrench(s.x, 20.0, axis, 2e4, tuple(cfg.aim_point)) + wiggle_torque(sim.time, worlds, 0.5, 2.0)
 
-    for _ in range(600):  # into contact
+    for _ in range(600):
         state = sim.step(wrench(state))
         if (state.contacts > 0).float().mean() > 0.98:
             break
     f = wrench(state)
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        for _ in range(frames):
-            sim.step(f)
-        times.append(time.perf_counter() - t)
-    in_contact = float((sim.state().contacts > 0).float().mean())
-    return {"task": task.name, "worlds": worlds, "env_frames_per_s": worlds * frames / statistics.median(times),
-            "in_contact": in_contact, "threads": len(sim._chunks)}
+    t = time.perf_counter()
+    for _ in range(frames):
+        sim.step(f, export=False)
+    s = time.perf_counter() - t
+    ok = worlds - len(sim.unstable())
+    return {"task": name, "worlds": worlds, "env_frames_per_s": ok * frames / s,
+            "in_contact": float((sim.state().contacts > 0).float().mean()), "threads": len(sim._chunks)}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--worlds", type=int, nargs="+", default=[256, 1024, 4096])
-    ap.add_argument("--tasks", nargs="+", default=["peg_in_hole", "toy_brick", "satellite_cube", "mesh_pair"])
-    ap.add_argument("--frames", type=int, default=20)
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--threads", type=int, default=None)
-    ap.add_argument("--newton-frames", type=int, default=20)
+    ap.add_argument("--worlds", type=int, default=4096)
+    ap.add_argument("--threads", type=int, default=None, help="CPU threads for every engine (default: all cores)")
+    ap.add_argument("--frames", type=int, default=20, help="timed frames per repeat")
+    ap.add_argument("--warm", type=int, default=20, help="untimed frames first (into contact)")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--engines", nargs="+", default=["ours", "newton", "mujoco"])
+    ap.add_argument("--newton-solver", default="semi_implicit")
+    ap.add_argument("--newton-mass-scale", type=float, default=1000.0)
+    ap.add_argument("--sides", type=int, default=24, help="polygon sides of the box-built hole (Newton, MuJoCo)")
+    ap.add_argument("--extra-tasks", nargs="*", default=[])
     a = ap.parse_args()
-    rows = []
-    for name in a.tasks:
-        task, cfg = load_task(name)
-        for B in a.worlds:
-            r = measure(task, cfg, B, a.frames, a.repeats, a.threads)
-            rows.append(r)
-            print(f"{name:15s} B={B:5d}  {r['env_frames_per_s']:10.0f} env-frames/s  "
-                  f"(in contact {100 * r['in_contact']:.0f} %, {r['threads']} threads)", flush=True)
-    B = max(a.worlds)
-    ours = next(r for r in rows if r["task"] == "peg_in_hole" and r["worlds"] == B) if "peg_in_hole" in a.tasks else rows[-1]
-    newton = None
-    try:
-        from warp_assembly.bench.newton_reference import REFERENCE, newton_peg_in_hole
+    threads = a.threads or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
+    task, _ = load_task("peg_in_hole")
+    B = a.worlds
+    x0 = fair.starts(task, B, a.seed)
+    sched = fair.schedule(B, a.warm + a.frames, a.seed)
+    print(f"load average before: {os.getloadavg()}", flush=True)
+    runs = {
+        "ours": lambda: fair.run_ours(task, x0, sched, a.warm, threads),
+        "mujoco": lambda: fair.run_mujoco(x0, sched, a.warm, threads, a.sides),
+        "newton": lambda: fair.run_newton(x0, sched, a.warm, threads, a.newton_solver, a.newton_mass_scale, a.sides),
+    }
+    res = {}
+    for name in a.engines:
+        try:
+            r = fair.median_of(runs[name], a.repeats)
+        except Exception as exc:  # a reference is reported as missing, never faked
+            print(f"{name} unavailable: {exc!r}", flush=True)
+            continue
+        res[name] = r
+        print(f"{name:7s} B={B} threads={r['threads']}: {r['env_frames_per_s']:9.0f} env-frames/s "
+              f"({r['env_frames_per_s_per_core']:8.0f} per core; repeats {r['repeats']}), "
+              f"in contact {100 * r['in_contact_fraction']:.1f} %, unstable {100 * r['unstable_fraction']:.1f} %"
+              + (f", {r['solver']} mass x{r['mass_scale']:g}" if name == "newton" else "")
+              + (f", {r['path']}" if name == "mujoco" else ""), flush=True)
+    for name in a.extra_tasks:
+        r = extra_task(name, B, a.frames, threads)
+        print(f"ours {name:15s} B={B}: {r['env_frames_per_s']:9.0f} env-frames/s "
+              f"(in contact {100 * r['in_contact']:.0f} %, {r['threads']} threads)", flush=True)
+    print(f"load average after: {os.getloadavg()}", flush=True)
 
-        newton = newton_peg_in_hole(num_worlds=B, frames=a.newton_frames, **REFERENCE)
-        print(f"newton {newton.get('solver')} B={B}: {newton['env_frames_per_s']:.0f} env-frames/s "
-              f"(stable={newton.get('stable')}, mass x{newton.get('mass_scale')})", flush=True)
-    except Exception as exc:  # the reference is reported as missing, never faked
-        print(f"newton reference unavailable: {exc}", flush=True)
-    nf = None if newton is None else newton["env_frames_per_s"]
-    print(json.dumps({"task": ours["task"], "worlds": ours["worlds"], "env_frames_per_s": ours["env_frames_per_s"],
-                      "newton_env_frames_per_s": nf, "ratio_vs_newton": None if not nf else ours["env_frames_per_s"] / nf}))
+    def fps(n):
+        return res[n]["env_frames_per_s"] if n in res else None
+
+    ours, nf, mf = fps("ours"), fps("newton"), fps("mujoco")
+    print(json.dumps({
+        "task": "peg_in_hole", "worlds": B, "env_frames_per_s": ours,
+        "newton_env_frames_per_s": nf, "ratio_vs_newton": ours / nf if ours and nf else None,
+        "mujoco_env_frames_per_s": mf, "ratio_vs_mujoco": ours / mf if ours and mf else None,
+        "threads": threads,
+        "in_contact": {k: v["in_contact_fraction"] for k, v in res.items()},
+        "unstable": {k: v["unstable_fraction"] for k, v in res.items()},
+    }))
 
 
 if __name__ == "__main__":

@@ -190,3 +190,126 @@ def newton_peg_in_hole(num_worlds: int, frames: int, substeps: int = 2, solver: 
         "final_depth_m": float(bottom_depth.mean()) if finite else float("nan"),
         "mass_scale": float(mass_scale),
     }
+
+
+class RoundChunk:
+    """B Newton worlds of the round peg-in-hole of ``make_task("peg_in_hole")`` (``bench/fair.py``).
+
+    The peg a cylinder (``mujoco_reference.PEG_RADIUS``, 30 mm), the hole a regular ``sides``-gon of
+    overlapping boxes (the same hole as the MuJoCo reference) over a floor box; mass 0.1 kg x ``mass_scale``
+    with inertia 2e-5 kg m^2 x ``mass_scale``; damping (eq. 3.7) as an explicit applied force as in
+    ``newton_peg_in_hole``; penalty contact ``K_P`` / ``K_D`` / ``MU``.
+    """
+
+    def __init__(self, x0: np.ndarray, sides: int, solver: str, mass_scale: float, device: str = "cpu"):
+        import newton
+
+        from warp_assembly.bench import mujoco_reference as mj
+
+        self.device = device
+        B = x0.shape[0]
+        builder = newton.ModelBuilder(gravity=(0.0, 0.0, 0.0))
+        world = newton.ModelBuilder(gravity=(0.0, 0.0, 0.0))
+        cfg = newton.ModelBuilder.ShapeConfig(mu=MU, ke=K_P, kd=K_D, kf=1.0e4, gap=1.0e-3, density=0.0)
+        ro = mj.PLATE_HALF
+        wall_half_h = 0.5 * (mj.ENTRY_Z - mj.FLOOR_Z)
+        wall_z = 0.5 * (mj.ENTRY_Z + mj.FLOOR_Z)
+        half_t = ro * math.tan(math.pi / sides) * 1.05
+        half_r = 0.5 * (ro - mj.HOLE_RADIUS)
+        for k in range(sides):
+            a = 2.0 * math.pi * k / sides
+            c = mj.HOLE_RADIUS + half_r
+            world.add_shape_box(-1, xform=wp.transform(wp.vec3(c * math.cos(a), c * math.sin(a), wall_z),
+                                                        wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), a)),
+                                hx=half_r, hy=half_t, hz=wall_half_h, cfg=cfg)
+        fl = 0.5 * (mj.FLOOR_Z - mj.PLATE_BOTTOM)
+        world.add_shape_box(-1, xform=wp.transform(wp.vec3(0.0, 0.0, mj.FLOOR_Z - fl), wp.quat_identity()),
+                            hx=ro, hy=ro, hz=fl, cfg=cfg)
+        self.mass = mj.MASS * mass_scale
+        self.inertia = mj.INERTIA * mass_scale
+        peg = world.add_body(xform=wp.transform(wp.vec3(0.0, 0.0, 0.03), wp.quat_identity()), mass=self.mass,
+                             inertia=wp.mat33(np.eye(3) * self.inertia), lock_inertia=True, label="peg")
+        world.add_shape_cylinder(peg, radius=mj.PEG_RADIUS, half_height=mj.PEG_HALF_LENGTH, cfg=cfg)
+        builder.replicate(world, B)
+        with wp.ScopedDevice(device):
+            self.model = builder.finalize(device=device)
+            self.solver = _make_solver(self.model, solver)
+            self.pipeline = newton.CollisionPipeline(self.model)
+            self.contacts = self.pipeline.contacts()
+            self.s0, self.s1 = self.model.state(), self.model.state()
+            self.control = self.model.control()
+            q = np.concatenate([x0[:, :3], x0[:, 4:7], x0[:, 3:4]], 1).astype(np.float32)  # Warp: xyz + (x, y, z, w)
+            self.s0.body_q.assign(q)
+            self.s0.body_qd.zero_()
+        self.d_rot = mj.D_ROT
+        self.peg_shapes = self.model.shape_body.numpy()
+
+    def frame(self, wrench: np.ndarray, substeps: int, dt: float) -> None:
+        """One frame of ``substeps`` steps under the (B, 6) wrench ``[f, tau]`` (held), damping added per step."""
+        with wp.ScopedDevice(self.device):
+            f = wp.array(wrench.astype(np.float32), dtype=wp.spatial_vector)
+            for _ in range(substeps):
+                wp.launch(_wrench_and_damp, dim=self.model.body_count, inputs=[self.s0.body_qd, f, D_LIN, self.d_rot],
+                          outputs=[self.s0.body_f])
+                self.pipeline.collide(self.s0, self.contacts)
+                self.solver.step(self.s0, self.s1, self.control, self.contacts, dt)
+                self.s0, self.s1 = self.s1, self.s0
+
+    def pose(self) -> np.ndarray:
+        """(B, 7) poses in the thesis' order."""
+        q = self.s0.body_q.numpy()
+        return np.concatenate([q[:, :3], q[:, 6:7], q[:, 3:6]], 1)
+
+    def lin_vel(self) -> np.ndarray:
+        return self.s0.body_qd.numpy()[:, :3]
+
+    def touching(self) -> np.ndarray:
+        """(B,) bool: the world has a rigid contact with negative separation (after the last collide)."""
+        self.pipeline.collide(self.s0, self.contacts)
+        n = int(self.contacts.rigid_contact_count.numpy()[0])
+        out = np.zeros(self.model.body_count, bool)
+        if n == 0:
+            return out
+        c = self.contacts
+        s0 = c.rigid_contact_shape0.numpy()[:n]
+        s1 = c.rigid_contact_shape1.numpy()[:n]
+        p0 = c.rigid_contact_point0.numpy()[:n]
+        p1 = c.rigid_contact_point1.numpy()[:n]
+        nrm = c.rigid_contact_normal.numpy()[:n]
+        m0 = c.rigid_contact_margin0.numpy()[:n]
+        m1 = c.rigid_contact_margin1.numpy()[:n]
+        q = self.s0.body_q.numpy()
+
+        def world_point(shape, p):
+            b = self.peg_shapes[shape]
+            w = p.copy()
+            dyn = b >= 0
+            if dyn.any():
+                from scipy.spatial.transform import Rotation
+
+                X = q[b[dyn]]
+                w[dyn] = Rotation.from_quat(X[:, 3:7]).apply(p[dyn]) + X[:, :3]
+            return w, b
+
+        w0, b0 = world_point(s0, p0)
+        w1, b1 = world_point(s1, p1)
+        dist = np.einsum("ij,ij->i", nrm, w1 - w0) - m0 - m1
+        body = np.maximum(b0, b1)
+        hit = (dist < 0.0) & (body >= 0)
+        out[body[hit]] = True
+        return out
+
+
+def newton_round_chunk(x0: np.ndarray, sides: int, solver: str, mass_scale: float, device: str = "cpu") -> RoundChunk:
+    return RoundChunk(x0, sides, solver, mass_scale, device)
+
+
+@wp.kernel
+def _wrench_and_damp(body_qd: wp.array(dtype=wp.spatial_vector), wrench: wp.array(dtype=wp.spatial_vector),
+                     d_lin: float, d_rot: float, body_f: wp.array(dtype=wp.spatial_vector)):
+    # the schedule's wrench at the centre of mass plus explicit eq. 3.7 damping (Newton has no linear one)
+    tid = wp.tid()
+    qd = body_qd[tid]
+    f = wrench[tid]
+    body_f[tid] = wp.spatial_vector(wp.spatial_top(f) - d_lin * wp.spatial_top(qd),
+                                    wp.spatial_bottom(f) - d_rot * wp.spatial_bottom(qd))
