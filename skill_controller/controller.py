@@ -46,7 +46,8 @@ class SkillControllerConfig:
 
     Attributes:
         skill_rate_hz: skill inference rate (Hz); ``None`` = the rate the skill was trained at
-            (``100 Hz / stride``). It must divide the robot's rate into whole cycles (to 1 %).
+            (``100 Hz / stride``), rounded to a whole number of control cycles (within 5 %: a UR10 at 125 Hz
+            ticks a 10 Hz skill every 12 cycles, 10.4 Hz).
         intensity: scale of the skill's wrench, a scalar or 6 values per axis (section 5.3.3).
         time_scale: ``s >= 1`` slows the strategy down ``s`` times (section 5.3.3).
         response_time: time constant ``tau`` (s) of FDCC's virtual dynamics towards the damped steady twist.
@@ -187,8 +188,9 @@ class SkillController:
         rate = rate / s
         cycles = plant.rate_hz / rate
         self.tick_cycles = max(int(round(cycles)), 1)
-        if abs(self.tick_cycles - cycles) > 0.01 * cycles:
-            raise ValueError(f"a skill rate of {rate:g} Hz is not a whole number of {plant.rate_hz:g} Hz cycles")
+        if abs(self.tick_cycles - cycles) > 0.05 * cycles:
+            raise ValueError(f"a skill rate of {rate:g} Hz is not within 5 % of a whole number of {plant.rate_hz:g} Hz "
+                             f"cycles; choose skill_rate_hz = {plant.rate_hz:g} / k for an integer k")
         self.skill_rate_hz = plant.rate_hz / self.tick_cycles
         self.policy = SkillPolicy(model, B, mode=config.mode, hold=1, strength=1.0, noise_scale=config.noise_scale,
                                   seed=config.seed, device=self.device)
