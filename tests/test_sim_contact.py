@@ -22,7 +22,7 @@ def _blocks_kernel(d: wp.array(dtype=float), n: wp.array(dtype=wp.vec3), r: wp.a
     P[i] = out.P
     Q[i] = out.Q
     R[i] = out.R
-    K[i] = contact_stiffness(d[i], n[i], w[i], args[0], args[1], args[2], args[3], args[4], args[5], args[6])
+    K[i] = contact_stiffness(d[i], n[i], w[i], wp.vec3(0.0), args[0], args[1], args[2], args[3], args[4], args[5], args[6])
     u[i] = solve_blocks(out.P, out.Q, out.R, out.b1, out.b2)
 
 

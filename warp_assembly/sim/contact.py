@@ -4,10 +4,20 @@ For a sample point at offset ``r`` from the centre of mass, penetrating ``d`` > 
 normal ``n`` (pointing out of the other body, i.e. the direction the active part is pushed), the force
 on the active part at the new (unknown) point velocity ``w' = v' + omega' x r`` is
 
-    f = k_p d n  -  K w',   K = (k_p h + k_d ramp(d)) n n^T + c_t (I - n n^T)
+    f = k_p d n  -  K w',   K = c_n n n^T + c_t (I - n n^T),
+    c_n = min(k_p h + k_d ramp(d), k_p d / max(n . w_free, 0))
 
 The ``k_p h`` term is the spring's own change of depth over the step (what makes the step implicit
-and unconditionally stable, the role of ODE's CFM, eq. 3.6). ``c_t`` is the tangential damper: very
+and unconditionally stable, the role of ODE's CFM, eq. 3.6). The ``min`` is the normal-force floor. ``w_free`` is the
+point's velocity in the *contact-free* step (the same implicit system without any contact: momentum,
+damping, ``f_h``, coupling), i.e. how fast everything else would pull the point out of the contact. Where
+it separates, the point gets at most the normal damping ``k_p d / n . w_free`` that exactly stops that
+separation, so its force ``k_p d - c_n n . w'`` cannot turn negative: for a single point this is exact
+(with ``A`` the rest of the system, ``lambda' = A (k_p d - c_n n . w_free) / (A + c_n) >= 0``), for several
+points it is that bound per point. Without it a contact being pulled away held the part back with up to
+``(k_p h + k_d) n . w'`` (measured: a peg on the hole's floor pulled up with 1000 N felt -490 N).
+Dissipative: ``c_n >= 0`` always. The previous velocity would not do: a resting contact has ``n . w_prev = 0``
+when it is suddenly pulled. ``c_t`` is the tangential damper: very
 stiff while sticking and ``mu lambda / |w_t|`` while slipping, from the previous velocity (lagged).
 Mapped to the body twist with ``J = [I, -[r]x]`` this adds ``J^T K J`` to the 6x6 system matrix and
 ``J^T k_p d n`` to its right-hand side; both are returned as 3x3 blocks.
@@ -16,6 +26,9 @@ Mapped to the body twist with ``J = [I, -[r]x]`` this adds ``J^T K J`` to the 6x
 from __future__ import annotations
 
 import warp as wp
+
+# [m/s] below this separating speed the floor cannot bind (k_p d / eps exceeds any c_n in use)
+NORMAL_FLOOR_EPS = wp.constant(1.0e-12)
 
 
 @wp.func
@@ -28,6 +41,7 @@ def contact_coefficients(
     d: float,
     n: wp.vec3,
     w_prev: wp.vec3,
+    w_free: wp.vec3,
     h: float,
     k_p: float,
     k_d: float,
@@ -38,8 +52,11 @@ def contact_coefficients(
 ) -> wp.vec2:
     """``(c_n, c_t)`` of one penetrating point: ``K = c_n n n^T + c_t (I - n n^T)`` (module docstring)."""
     ramp = wp.min(d / ramp_depth, 1.0)
-    c_n = k_p * h + k_d * ramp
     vn_prev = wp.dot(w_prev, n)
+    # normal-force floor (module docstring): where the contact-free step would separate the point
+    # (n . w_free > 0), at most the damping that stops it exactly, so its force stays >= 0; c_n stays >= 0
+    # (dissipative, the system SPD) and continuous in w_free (no switch for the tape)
+    c_n = wp.min(k_p * h + k_d * ramp, k_p * d / wp.max(wp.dot(w_free, n), NORMAL_FLOOR_EPS))
     lam = k_p * d + k_d * ramp * wp.max(-vn_prev, 0.0)
     wt = w_prev - vn_prev * n
     c_t = wp.min(c_stick, mu * lam / wp.max(wp.length(wt), slip_velocity))
@@ -51,6 +68,7 @@ def contact_stiffness(
     d: float,
     n: wp.vec3,
     w_prev: wp.vec3,
+    w_free: wp.vec3,
     h: float,
     k_p: float,
     k_d: float,
@@ -60,7 +78,7 @@ def contact_stiffness(
     slip_velocity: float,
 ) -> wp.mat33:
     """The 3x3 contact damping ``K`` of one penetrating point (see module docstring)."""
-    c = contact_coefficients(d, n, w_prev, h, k_p, k_d, ramp_depth, mu, c_stick, slip_velocity)
+    c = contact_coefficients(d, n, w_prev, w_free, h, k_p, k_d, ramp_depth, mu, c_stick, slip_velocity)
     nn = wp.outer(n, n)
     return c[0] * nn + c[1] * (wp.identity(n=3, dtype=float) - nn)
 
@@ -87,6 +105,7 @@ class ImplicitSystem:
     R: wp.mat33
     b1: wp.vec3
     b2: wp.vec3
+    u_free: wp.spatial_vector  # the contact-free step's twist (set before contacts are added; the floor's predictor)
 
 
 @wp.func
@@ -112,7 +131,8 @@ def add_point_contact(s: ImplicitSystem, d: float, n: wp.vec3, r: wp.vec3, w_pre
     forms: ``K``, ``-K [r]x = -c_t [r]x + (c_n - c_t) n m^T`` and
     ``-[r]x K [r]x = c_t (|r|^2 I - r r^T) + (c_n - c_t) m m^T`` (no 3x3 products on the hot path).
     """
-    c = contact_coefficients(d, n, w_prev, h, k_p, k_d, ramp_depth, mu, c_stick, slip_velocity)
+    w_free = wp.spatial_top(s.u_free) + wp.cross(wp.spatial_bottom(s.u_free), r)
+    c = contact_coefficients(d, n, w_prev, w_free, h, k_p, k_d, ramp_depth, mu, c_stick, slip_velocity)
     ct = c[1]
     dc = c[0] - c[1]
     eye = wp.identity(n=3, dtype=float)
@@ -124,6 +144,7 @@ def add_point_contact(s: ImplicitSystem, d: float, n: wp.vec3, r: wp.vec3, w_pre
     out.R = s.R + ct * (wp.dot(r, r) * eye - wp.outer(r, r)) + dc * wp.outer(m, m)
     out.b1 = s.b1 + fk
     out.b2 = s.b2 + wp.cross(r, fk)
+    out.u_free = s.u_free
     return out
 
 

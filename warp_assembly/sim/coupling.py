@@ -63,6 +63,7 @@ def add_coupling(sys: ImplicitSystem, c: CouplingParams, h: float, p: wp.vec3, q
     out.R = sys.R + eye * (c.k_rot * h + c.c_rot)
     out.b1 = sys.b1 + (p_t - p) * c.k_lin + v_t * c.c_lin
     out.b2 = sys.b2 + rotation_error(q_t, q) * c.k_rot + w_t * c.c_rot
+    out.u_free = sys.u_free
     return out
 
 

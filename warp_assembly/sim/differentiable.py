@@ -88,8 +88,10 @@ def base_system_kernel(
     Rb: wp.array(dtype=wp.mat33),
     b1: wp.array(dtype=wp.vec3),
     b2: wp.array(dtype=wp.vec3),
+    u_free: wp.array(dtype=wp.spatial_vector),
 ):
-    """Mass, damping (eq. 3.7) and command-wrench part of one world's implicit system."""
+    """Mass, damping (eq. 3.7) and command-wrench part of one world's implicit system, and its solution
+    ``u_free`` (the contact-free step, the normal-force floor's predictor, ``contact.py``)."""
     tid = wp.tid()
     q = wp.transform_get_rotation(body_q[tid])
     qd = body_qd[tid]
@@ -98,11 +100,16 @@ def base_system_kernel(
     eye = wp.identity(n=3, dtype=float)
     R = wp.quat_to_matrix(q)
     I_world = R * wp.diag(prm.inertia) * wp.transpose(R)
-    P[tid] = eye * (prm.mass / h + d_lin[0])
+    Pm = eye * (prm.mass / h + d_lin[0])
+    Rm = I_world / h + eye * prm.d_rot
+    c1 = wp.spatial_top(qd) * (prm.mass / h) + wp.spatial_top(fh)
+    c2 = I_world * wp.spatial_bottom(qd) / h + wp.spatial_bottom(fh)
+    P[tid] = Pm
     Q[tid] = wp.mat33(0.0)
-    Rb[tid] = I_world / h + eye * prm.d_rot
-    b1[tid] = wp.spatial_top(qd) * (prm.mass / h) + wp.spatial_top(fh)
-    b2[tid] = I_world * wp.spatial_bottom(qd) / h + wp.spatial_bottom(fh)
+    Rb[tid] = Rm
+    b1[tid] = c1
+    b2[tid] = c2
+    u_free[tid] = wp.spatial_vector(wp.inverse(Pm) * c1, wp.inverse(Rm) * c2)
 
 
 @wp.kernel
@@ -141,13 +148,15 @@ def add_point_contact(
     prm: StepParams,
     mu: float,
     k_p: float,
+    uf: wp.spatial_vector,
     P: wp.array(dtype=wp.mat33),
     Q: wp.array(dtype=wp.mat33),
     Rb: wp.array(dtype=wp.mat33),
     b1: wp.array(dtype=wp.vec3),
     b2: wp.array(dtype=wp.vec3),
 ):
-    K = contact_stiffness(d, n, v + wp.cross(w, r), prm.h, k_p, prm.k_d, prm.ramp_depth, mu, prm.c_stick,
+    w_free = wp.spatial_top(uf) + wp.cross(wp.spatial_bottom(uf), r)
+    K = contact_stiffness(d, n, v + wp.cross(w, r), w_free, prm.h, k_p, prm.k_d, prm.ramp_depth, mu, prm.c_stick,
                           prm.slip_velocity)
     fk = n * (k_p * d)
     wp.atomic_add(P, tid, K)
@@ -171,6 +180,7 @@ def contact_kernel(
     body_qd: wp.array(dtype=wp.spatial_vector),
     point_cluster: wp.array(dtype=wp.int32),
     near: wp.array2d(dtype=wp.int32),
+    u_free: wp.array(dtype=wp.spatial_vector),
     P: wp.array(dtype=wp.mat33),
     Q: wp.array(dtype=wp.mat33),
     Rb: wp.array(dtype=wp.mat33),
@@ -194,14 +204,14 @@ def contact_kernel(
         dn = sdf_distance_normal(passive, p + r, prm.normal_eps)
         if dn[3] < 0.0:
             add_point_contact(tid, -dn[3], wp.vec3(dn[0], dn[1], dn[2]), r, v, w, prm, mu[0], k_p[0],
-                              P, Q, Rb, b1, b2)
+                              u_free[tid], P, Q, Rb, b1, b2)
             wp.atomic_add(contacts, frame, tid, 1)
     else:
         e = passive_samples.points[j - na]
         dn = sdf_distance_normal(active, wp.quat_rotate_inv(q, e - p), prm.normal_eps)
         if dn[3] < 0.0:
             n = -wp.quat_rotate(q, wp.vec3(dn[0], dn[1], dn[2]))
-            add_point_contact(tid, -dn[3], n, e - p, v, w, prm, mu[0], k_p[0], P, Q, Rb, b1, b2)
+            add_point_contact(tid, -dn[3], n, e - p, v, w, prm, mu[0], k_p[0], u_free[tid], P, Q, Rb, b1, b2)
             wp.atomic_add(contacts, frame, tid, 1)
 
 
@@ -387,14 +397,16 @@ class DiffSim:
                         blocks = [wp.zeros(B, dtype=dt, device=d, requires_grad=rg)
                                   for dt in (wp.mat33, wp.mat33, wp.mat33, wp.vec3, wp.vec3)]
                         near = wp.zeros((B, self._clusters), dtype=wp.int32, device=d)
+                        u_free = wp.zeros(B, dtype=wp.spatial_vector, device=d, requires_grad=rg)
                     wp.launch(base_system_kernel, dim=B, device=d,
-                              inputs=[self._step_params, contact.d_lin, f, t, body_q, body_qd], outputs=blocks)
+                              inputs=[self._step_params, contact.d_lin, f, t, body_q, body_qd],
+                              outputs=[*blocks, u_free])
                     # integer flags carry no gradient: keep the cull off the tape
                     wp.launch(cluster_cull_kernel, dim=(B, self._clusters), device=d, inputs=[*shapes, body_q],
                               outputs=[near], record_tape=False)
                     wp.launch(contact_kernel, dim=(B, self._points), device=d,
                               inputs=[*shapes, self._step_params, contact.mu, contact.k_p, t, body_q, body_qd,
-                                      self._point_cluster, near],
+                                      self._point_cluster, near, u_free],
                               outputs=[*blocks, contacts])
                     q_next = wp.zeros(B, dtype=wp.transform, device=d, requires_grad=rg)
                     qd_next = wp.zeros(B, dtype=wp.spatial_vector, device=d, requires_grad=rg)

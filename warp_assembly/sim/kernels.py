@@ -154,6 +154,8 @@ def frame_kernel(
             p_t = wp.transform_get_translation(Xs)
             q_t = wp.transform_get_rotation(Xs)
             sys = add_coupling(sys, coupling, h, p, q, p_t, q_t, v_t, w_t)
+        # the contact-free step's twist: the normal-force floor's predictor (contact.py)
+        sys.u_free = solve_blocks(sys.P, sys.Q, sys.R, sys.b1, sys.b2)
 
         # whole-body broad phase: the active part's bounding sphere against the passive solid
         centre = p + R * prm.bound_center
