@@ -189,8 +189,9 @@ def run_newton(x0: np.ndarray, sched: np.ndarray, warm: int, threads: int, solve
         def one(ci):
             a, b = bounds[ci], bounds[ci + 1]
             chunks[ci].frame(sched[k, a:b], SUBSTEPS, FRAME_DT / SUBSTEPS)
-        if pool is None:
-            one(0)
+        if pool is None or k == 0:  # the first frame compiles Newton's kernels: one thread at a time
+            for ci in range(threads):
+                one(ci)
         else:
             list(pool.map(one, range(threads)))
 
