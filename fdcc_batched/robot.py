@@ -154,20 +154,35 @@ class Robot:
         u = torch.rand(batch, self.dof, generator=generator, dtype=self.dtype, device=generator.device)
         return (low + (high - low) * u).to(self.device)
 
+    def sample_in_range(self, batch: int, generator: torch.Generator) -> torch.Tensor:
+        """``(batch, n)`` joint positions uniform within each joint's sampling range (rad): its limits, or
+        the ``continuous_range`` of a continuous joint (see :class:`~fdcc_batched.urdf.ChainSpec`)."""
+        lo = torch.as_tensor(self.spec.sample_lower, dtype=self.dtype, device=generator.device)
+        hi = torch.as_tensor(self.spec.sample_upper, dtype=self.dtype, device=generator.device)
+        u = torch.rand(batch, self.dof, generator=generator, dtype=self.dtype, device=generator.device)
+        return (lo + (hi - lo) * u).to(self.device)
+
     def to(self, device: str | torch.device) -> "Robot":
         """The same robot on another device."""
         return Robot(self.spec, self.dtype, device)
 
 
 def load_robot(name_or_path: str | Path, ee_link: str | None = None, dtype: torch.dtype = torch.float64,
-               device: str | torch.device = "cpu") -> Robot:
-    """Load a shipped robot by name (``"ur10"``, ``"lwa4p"``, ``"kr16_2"``, ``"panda"``) or any serial URDF by path.
+               device: str | torch.device = "cpu", hold: dict[str, float] | None = None,
+               continuous_range: tuple[float, float] = (-math.pi, math.pi)) -> Robot:
+    """Load a shipped robot by name (``"ur10"``, ``"lwa4p"``, ``"kr16_2"``, ``"panda"``) or a URDF by path.
+
+    A URDF as the arm ships it works: a gripper's finger joints (or any movable joint off the base-to-
+    end-effector path) are held at ``hold.get(name, 0)`` and listed in ``robot.spec.held``; ``continuous``
+    joints are unlimited revolute joints; meshes are never loaded.
 
     Args:
         name_or_path: a key of :data:`SHIPPED_ROBOTS` or a path to a ``.urdf`` file.
         ee_link: end-effector link; default ``tool0`` for shipped robots, the single leaf link otherwise.
         dtype: float64 (default; needed for the ≤1e-12 agreement) or float32.
         device: torch device.
+        hold: joint name -> constant value (rad or m); see :func:`~fdcc_batched.urdf.parse_urdf`.
+        continuous_range: ``(low, high)`` rad, sampling range of continuous joints (:meth:`Robot.sample_in_range`).
 
     Raises:
         ValueError: unknown robot name; :class:`~fdcc_batched.urdf.URDFError` for an unsupported URDF.
@@ -176,9 +191,9 @@ def load_robot(name_or_path: str | Path, ee_link: str | None = None, dtype: torc
     key = str(name_or_path)
     if key in SHIPPED_ROBOTS:
         fname, default_ee = SHIPPED_ROBOTS[key]
-        spec = parse_urdf_file(ROBOT_DIR / fname, ee_link or default_ee)
+        spec = parse_urdf_file(ROBOT_DIR / fname, ee_link or default_ee, hold=hold, continuous_range=continuous_range)
     elif key.endswith(".urdf") or Path(key).exists():
-        spec = parse_urdf_file(key, ee_link)
+        spec = parse_urdf_file(key, ee_link, hold=hold, continuous_range=continuous_range)
     else:
         raise ValueError(f"unknown robot {key!r}: expected one of {sorted(SHIPPED_ROBOTS)} or a path to a .urdf file")
     return Robot(spec, dtype=dtype, device=device)

@@ -136,7 +136,7 @@ def test_valid_minimal_chain():
     (HEAD + joint("j1", "a", "b") + joint("j2", "c", "b") + "</robot>", "two parent joints"),
     (HEAD + joint("j1", "a", "b", limit="") + joint("j2", "b", "c") + "</robot>", "lacks <limit"),
     (HEAD + joint("j1", "a", "b", jtype="prismatic") + joint("j2", "b", "c") + "</robot>", "type 'prismatic'"),
-    (HEAD + joint("j1", "a", "b", jtype="continuous") + joint("j2", "b", "c") + "</robot>", "type 'continuous'"),
+    (HEAD + joint("j1", "a", "b", jtype="floating") + joint("j2", "b", "c") + "</robot>", "type 'floating'"),
     (HEAD + joint("j1", "a", "b") + joint("j2", "b", "x") + "</robot>", "undefined link 'x'"),
 ])
 def test_bad_urdf_errors(text, match):
@@ -144,10 +144,11 @@ def test_bad_urdf_errors(text, match):
         parse_urdf(text)
 
 
-def test_branch_with_movable_joint_is_not_serial():
+def test_branch_with_movable_joint_is_held():
+    """A movable joint off the path (a gripper finger) is held at 0 and reported (tests/test_urdf_real_world.py)."""
     text = HEAD + '<link name="d"/>' + joint("j1", "a", "b") + joint("j2", "b", "c") + joint("j3", "b", "d") + "</robot>"
-    with pytest.raises(URDFError, match="not a serial chain"):
-        parse_urdf(text, ee_link="c")
+    spec = parse_urdf(text, ee_link="c")
+    assert spec.joint_names == ("j1", "j2") and spec.held == {"j3": 0.0}
 
 
 def test_unknown_end_effector_and_robot():
