@@ -1,6 +1,7 @@
 """LSTM + Mixture-Density-Network assembly skills (thesis section 3.3): model, training, inference."""
 
-from skill_model.checkpoint import load_checkpoint, load_skill_model, model_from_payload
+from skill_model.checkpoint import (CheckpointError, export_inference_checkpoint, load_checkpoint, load_skill_model,
+                                   model_from_payload)
 from skill_model.curves import plot_curves, read_curve_csv, time_to_plateau, write_curve_csv
 from skill_model.features import FEATURE_SETS, parse_features
 from skill_model.mdn import MixtureParams, mixture_log_prob, mixture_mean, mixture_nll, sample_mixture
@@ -26,6 +27,8 @@ __all__ = [
     "build_model",
     "count_parameters",
     "evaluate",
+    "CheckpointError",
+    "export_inference_checkpoint",
     "load_checkpoint",
     "load_skill_model",
     "mixture_log_prob",

@@ -1,8 +1,18 @@
-"""Checkpoints: the model with its standardisation statistics, plus the optimiser and RNG states of a run."""
+"""Checkpoints: the model with its standardisation statistics, plus the optimiser and RNG states of a run.
+
+Checkpoints are untrusted input (someone else's file, a copy cut short): they are read with
+``torch.load(weights_only=True)``, which only rebuilds tensors and plain containers/numbers/strings and
+never runs code from the file, and every field the model needs is checked before it is used. A file that
+is corrupt, truncated, foreign or refers to arbitrary Python objects raises :class:`CheckpointError`
+saying which. :func:`export_inference_checkpoint` writes the small inference-only form (weights,
+standardisation statistics, model config and plain metadata).
+"""
 
 from __future__ import annotations
 
 import os
+import pickle
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +24,14 @@ from skill_model.model import ModelConfig, SkillModel
 from skill_model.standardise import Standardiser
 
 FORMAT_VERSION = 1
+#: keys a checkpoint needs to rebuild the model; a training checkpoint adds optimiser/RNG state and the curve
+MODEL_KEYS = ("format_version", "model_config", "input_standardiser", "label_standardiser", "model_state")
+#: plain metadata an inference checkpoint keeps from its training checkpoint (no optimiser or RNG state)
+INFERENCE_META = ("train_config", "iteration", "wall_s")
+
+
+class CheckpointError(ValueError):
+    """A file that is not a readable skill_model checkpoint (corrupt, truncated, foreign or unsafe)."""
 
 
 def model_payload(model: SkillModel) -> dict[str, Any]:
@@ -34,25 +52,124 @@ def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any]) -> Path:
 
 
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a checkpoint written by :func:`save_checkpoint`; raises with a clear message if it is not one."""
+    """Read a checkpoint written by :func:`save_checkpoint` or :func:`export_inference_checkpoint`.
+
+    Loads with ``weights_only=True`` (tensors and plain data only: no code from the file runs) and checks
+    the fields the model needs (:func:`check_payload`).
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        CheckpointError: the file is truncated, corrupt, not a torch file, refers to Python objects other
+            than tensors and plain data, or lacks / mistypes a field; the message says which.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no skill checkpoint at {path}")
-    payload = torch.load(path, map_location="cpu", weights_only=False)
-    if not isinstance(payload, dict) or payload.get("format_version") != FORMAT_VERSION:
-        got = payload.get("format_version") if isinstance(payload, dict) else type(payload).__name__
-        raise ValueError(f"{path} is not a skill_model checkpoint of format {FORMAT_VERSION} (got {got!r})")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        # torch wraps the weights-only unpickler's own error; its message says what was refused
+        inner = err.__context__ if err.__context__ is not None else err
+        why = str(inner).strip().splitlines()[0][:300] if str(inner).strip() else type(inner).__name__
+        if "global" in why.lower():
+            raise CheckpointError(
+                f"{path}: refused: the file refers to Python objects other than tensors and plain data, so "
+                f"loading it could run code; expected a skill_model checkpoint ({why})"
+            ) from err
+        raise CheckpointError(f"{path}: not a readable torch checkpoint (truncated or corrupt, "
+                              f"{path.stat().st_size} bytes): {why}") from err
+    except (EOFError, RuntimeError, OSError, zipfile.BadZipFile, ValueError, KeyError, IndexError,
+            AttributeError, TypeError) as err:
+        raise CheckpointError(
+            f"{path}: not a readable torch checkpoint (truncated or corrupt, {path.stat().st_size} bytes): "
+            f"{type(err).__name__}: {str(err)[:300]}"
+        ) from err
+    check_payload(payload, str(path))
+    return payload
+
+
+def check_payload(payload: Any, where: str = "checkpoint") -> dict[str, Any]:
+    """Check the model fields of a loaded checkpoint (types, shapes, finite values); returns ``payload``.
+
+    Raises:
+        CheckpointError: naming the first field that is missing or wrong, with what was expected.
+    """
+    if not isinstance(payload, dict):
+        raise CheckpointError(f"{where}: expected a dict (a skill_model checkpoint), got {type(payload).__name__}")
+    if payload.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"{where}: not a skill_model checkpoint of format {FORMAT_VERSION} "
+                              f"(format_version {payload.get('format_version')!r})")
+    missing = [k for k in MODEL_KEYS if k not in payload]
+    if missing:
+        raise CheckpointError(f"{where}: missing {missing}; a skill_model checkpoint has {list(MODEL_KEYS)}")
+    if not isinstance(payload["model_config"], dict):
+        raise CheckpointError(f"{where}: model_config must be a dict, got {type(payload['model_config']).__name__}")
+    for name, width in (("input_standardiser", 19), ("label_standardiser", 6)):
+        st = payload[name]
+        if not isinstance(st, dict) or set(st) != {"mean", "std"}:
+            raise CheckpointError(f"{where}: {name} must be a dict {{mean, std}}, got {st!r:.200}")
+        for key in ("mean", "std"):
+            try:
+                a = np.asarray(st[key], dtype=np.float64)
+            except (TypeError, ValueError) as err:
+                raise CheckpointError(f"{where}: {name}.{key} must be {width} numbers, got {st[key]!r:.200}") from err
+            if a.shape != (width,) or not np.isfinite(a).all():
+                raise CheckpointError(f"{where}: {name}.{key} must be {width} finite numbers, got shape {a.shape}")
+            if key == "std" and not (a > 0).all():
+                raise CheckpointError(f"{where}: {name}.std must be > 0, got {a.tolist()}")
+    state = payload["model_state"]
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise CheckpointError(f"{where}: model_state must be a dict of tensors")
+    bad = [k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if bad:
+        raise CheckpointError(f"{where}: model_state has non-finite weights in {bad[:5]}")
     return payload
 
 
 def model_from_payload(payload: dict[str, Any], device: torch.device | str = "cpu") -> SkillModel:
-    """Rebuild the :class:`SkillModel` of a checkpoint payload on ``device``, in eval mode."""
-    cfg = ModelConfig(**payload["model_config"])
-    inputs = Standardiser(**{k: np.asarray(v) for k, v in payload["input_standardiser"].items()})
-    labels = Standardiser(**{k: np.asarray(v) for k, v in payload["label_standardiser"].items()})
+    """Rebuild the :class:`SkillModel` of a checkpoint payload on ``device``, in eval mode.
+
+    Raises:
+        CheckpointError: the config is not a valid :class:`ModelConfig`, or the weights do not fit it.
+    """
+    check_payload(payload)
+    try:
+        cfg = ModelConfig(**payload["model_config"])
+    except (TypeError, ValueError) as err:
+        raise CheckpointError(f"checkpoint: model_config {payload['model_config']!r:.300} is not a valid "
+                              f"ModelConfig: {err}") from err
+    inputs = Standardiser(**{k: np.asarray(v, dtype=np.float64) for k, v in payload["input_standardiser"].items()})
+    labels = Standardiser(**{k: np.asarray(v, dtype=np.float64) for k, v in payload["label_standardiser"].items()})
     model = SkillModel(cfg, inputs, labels)
-    model.load_state_dict(payload["model_state"])
+    try:
+        model.load_state_dict(payload["model_state"])
+    except RuntimeError as err:
+        raise CheckpointError(f"checkpoint: the weights do not fit model_config {cfg.to_dict()}: "
+                              f"{str(err)[:400]}") from err
     return model.to(device).eval()
+
+
+def export_inference_checkpoint(src: str | os.PathLike, dst: str | os.PathLike) -> Path:
+    """Write the inference-only form of the checkpoint ``src`` to ``dst``, atomically.
+
+    ``dst`` keeps the model weights, the standardisation statistics, the model config and plain metadata
+    (``train_config``, ``iteration``, ``wall_s``; ``kind = "inference"``) and drops the optimiser, RNG
+    states and curve, so it is a fraction of the size and reveals nothing of the run but the model.
+    :func:`load_skill_model` and :meth:`skill_model.policy.SkillPolicy.from_checkpoint` read it (with
+    ``weights_only=True``); it cannot be resumed.
+
+    Returns:
+        ``dst`` as a ``Path``.
+    Raises:
+        CheckpointError: ``src`` is not a valid checkpoint (see :func:`load_checkpoint`).
+    """
+    payload = load_checkpoint(src)
+    model_from_payload(payload)  # the weights must fit the config before anything is written
+    out: dict[str, Any] = {k: payload[k] for k in MODEL_KEYS}
+    out["model_state"] = {k: v.detach().cpu().clone() for k, v in payload["model_state"].items()}
+    out.update({k: payload[k] for k in INFERENCE_META if k in payload})
+    out["kind"] = "inference"
+    return save_checkpoint(dst, out)
 
 
 def load_skill_model(path: str | os.PathLike, device: torch.device | str = "cpu") -> SkillModel:

@@ -14,13 +14,17 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from skill_model.checkpoint import load_checkpoint, model_from_payload, model_payload, save_checkpoint
+from skill_model.checkpoint import (CheckpointError, load_checkpoint, model_from_payload, model_payload,
+                                   save_checkpoint)
 from skill_model.curves import plot_curves, write_curve_csv
 from skill_model.features import WRENCH_DIM, DemoLike, feature_columns, stack_demos
 from skill_model.mdn import mixture_mean, mixture_nll
 from skill_model.model import ModelConfig, SkillModel
 from skill_model.sampler import SubsequenceSampler
 from skill_model.standardise import Standardiser
+
+# what a training checkpoint adds to the model fields, needed to continue the run exactly
+RESUME_KEYS = ("train_config", "optimiser", "sampler_rng", "dropout_rng", "curve", "iteration", "wall_s")
 
 
 @dataclass(frozen=True)
@@ -148,6 +152,10 @@ def train(
 
     payload = load_checkpoint(ckpt_path) if resume and ckpt_path.exists() else None
     if payload is not None:
+        missing = [k for k in RESUME_KEYS if k not in payload]
+        if missing:
+            raise CheckpointError(f"{ckpt_path} cannot be resumed: it lacks {missing} (an inference-only "
+                                  "checkpoint?); use a fresh out_dir or resume=False")
         if payload["model_config"] != model_config.to_dict() or payload["train_config"] != _resumable(config):
             raise ValueError(
                 f"{ckpt_path} was written by a different configuration; use a fresh out_dir or resume=False.\n"
