@@ -190,6 +190,11 @@ def evaluate(
         rec = [state.x[: max(W - lo, 0)]] if lo < W else None
         for k in range(1, frames + 1):
             f_h = policy.act(state.x, state.x_dot, f_h)
+            # a world whose skill input was bad is frozen and counted unstable, the others run on
+            # (policies without a per-world status, e.g. scripted ones, are taken as always fine)
+            policy_status = getattr(policy, "status", None)
+            if policy_status is not None:
+                sim.flag(policy_status != 0, "nonfinite_input")
             done = done_frame >= 0
             f_h = torch.where(done[:, None], 0.0, f_h)
             if clip_wrench:

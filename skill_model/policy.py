@@ -11,6 +11,10 @@ from skill_model.mdn import MixtureParams, mixture_mean, sample_mixture
 from skill_model.model import SkillModel
 
 MODES = ("sample", "mean", "low_noise")
+#: per-world :attr:`SkillPolicy.status` codes (int8)
+POLICY_STATUS = {0: "ok", 1: "nonfinite_input", 2: "bad_quaternion", 3: "nonfinite_output"}
+# |‖q‖ - 1| beyond this is not a unit quaternion (float32 simulator state keeps ~1e-7)
+QUAT_TOL = 1.0e-3
 
 
 class SkillPolicy:
@@ -28,6 +32,13 @@ class SkillPolicy:
     model was trained on unscaled wrenches: fed back as applied, ``strength > 1`` compounds every step
     (``f_{t+1} ≈ strength · f_t``) and the wrench runs away to the device limit.
     Random draws come from a ``torch.Generator`` seeded with ``seed`` on ``device``.
+
+    Bad inputs are handled per world: a world whose ``x``, ``x_dot`` or ``f_h_prev`` holds NaN/inf or whose
+    ``x`` quaternion is not unit (or whose prediction comes out non-finite) gets a non-zero
+    :attr:`status` (``POLICY_STATUS``) for that call, a zero wrench, and keeps its encoder state and held wrench
+    untouched (a tick missed this way waits for the world's next one); the network sees a harmless
+    stand-in row for it, so every other world's output is bit-identical to a run without the bad world. Pass ``status`` on with
+    :meth:`warp_assembly.sim.AssemblySim.flag` to freeze such worlds in the simulator.
     """
 
     def __init__(
@@ -60,6 +71,7 @@ class SkillPolicy:
         self._state = self._initial
         self._f_h = torch.zeros(num_worlds, 6, device=self.device)
         self._age = torch.zeros(num_worlds, dtype=torch.long, device=self.device)
+        self.status = torch.zeros(num_worlds, dtype=torch.int8, device=self.device)
         # frame phases (mod hold) at which some world may be due; a superset, so no device sync is needed
         self._frame = 0
         self._phases = {0}
@@ -79,6 +91,7 @@ class SkillPolicy:
             self._state = self._initial
             self._f_h = torch.zeros_like(self._f_h)
             self._age = torch.zeros_like(self._age)
+            self.status = torch.zeros_like(self.status)
             self._phases = {phase}
             return
         if mask.shape != (self.num_worlds,) or mask.dtype != torch.bool:
@@ -88,6 +101,7 @@ class SkillPolicy:
         self._state = self._merge(keep, self._state, self._initial)
         self._f_h = torch.where(mask[:, None], 0.0, self._f_h)
         self._age = torch.where(mask, 0, self._age)
+        self.status = torch.where(mask, 0, self.status).to(torch.int8)
         self._phases.add(phase)
 
     @torch.no_grad()
@@ -99,15 +113,30 @@ class SkillPolicy:
         trained in (section 3.4.1), on the policy's device.
         """
         rows = self._rows(x, x_dot, f_h_prev / self.strength)
+        # per-world checks without a device sync: a row sum is non-finite iff an entry is (or overflows)
+        nonfinite = ~torch.isfinite(rows.sum(dim=1))
+        bad_quat = (rows[:, 3:7].norm(dim=1) - 1.0).abs() > QUAT_TOL
+        status = torch.where(bad_quat, 2, 0).to(torch.int8)
+        status = torch.where(nonfinite, torch.ones_like(status), status)
+        good = status == 0
+        # bad rows go through the network as the standardiser's mean (zeros after standardising), so no
+        # NaN enters the batch; their results are discarded below
+        rows = torch.where(good[:, None], rows, self.model.in_mean.to(rows.dtype)[None, :])
         if self._frame % self.hold in self._phases:
             due = self._age % self.hold == 0
             params, state = self.model(self.model.standardise_inputs(rows).unsqueeze(1), self._state)
             f_h = self.strength * self.model.wrench_from_standard(self._draw(params))
-            self._state = self._merge(due, state, self._state)
-            self._f_h = torch.where(due[:, None], f_h, self._f_h)
+            out_bad = good & ~torch.isfinite(f_h.sum(dim=1)) & due
+            status = torch.where(out_bad, torch.full_like(status, 3), status)
+            take = due & (status == 0)
+            self._state = self._merge(take, state, self._state)
+            self._f_h = torch.where(take[:, None], f_h, self._f_h)
+        ok = status == 0
+        self.status = status
         self._frame += 1
+        # age runs on for flagged worlds too: their prediction phase (which `_phases` tracks) stays put
         self._age += 1
-        return self._f_h.clone()
+        return torch.where(ok[:, None], self._f_h, torch.zeros_like(self._f_h))
 
     def _draw(self, params: MixtureParams) -> torch.Tensor:
         if self.mode == "mean":

@@ -22,7 +22,8 @@ def test_integer_wrench(sim):
         sim.step(torch.zeros(4, 6, dtype=torch.int64))
 
 
-def test_nan_wrench_names_the_world(sim):
+def test_nan_wrench_names_the_world_in_raise_mode():
+    sim = AssemblySim(make_task("peg_in_hole"), 4, nonfinite_input="raise")
     f = torch.zeros(4, 6)
     f[2, 3] = float("inf")
     with pytest.raises(ValueError, match=r"NaN/inf for worlds \[2\]"):

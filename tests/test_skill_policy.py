@@ -22,7 +22,10 @@ def _model(demos, cell="lstm", **kw):
 
 def _inputs(b, t, seed=0):
     g = torch.Generator().manual_seed(seed)
-    return torch.randn(t, b, 7, generator=g) * 0.01, torch.randn(t, b, 6, generator=g) * 0.01, torch.randn(t, b, 6, generator=g)
+    x = torch.randn(t, b, 7, generator=g) * 0.01
+    x[..., 3] += 1.0  # poses near the goal: unit quaternions, as the simulator reports them
+    x[..., 3:] = x[..., 3:] / x[..., 3:].norm(dim=-1, keepdim=True)
+    return x, torch.randn(t, b, 6, generator=g) * 0.01, torch.randn(t, b, 6, generator=g)
 
 
 @pytest.mark.parametrize("cell", ["lstm", "gru", "mlp"])

@@ -146,9 +146,15 @@ class FDCC:
             wrench beyond the configured maximum) get a non-zero status and hold their last command.
         """
         cfg = self.config
-        B, n = state.q.shape
-        check_shapes(B, n, self.robot.dtype, self.robot.device, x_d=x_d, x_dot_d=x_dot_d, f_d=f_d, q=q,
-                     q_dot=q_dot, f=f)
+        if not isinstance(state, ControllerState):
+            raise TypeError(f"state must be a ControllerState (from initial_state or a previous step), got "
+                            f"{type(state).__name__}")
+        n = self.robot.dof
+        if not isinstance(state.q, torch.Tensor) or state.q.ndim != 2 or state.q.shape[0] < 1:
+            raise ValueError(f"state.q must be a (B, {n}) tensor, got {getattr(state.q, 'shape', type(state.q))}")
+        B = state.q.shape[0]
+        check_shapes(B, n, self.robot.dtype, self.robot.device, state_q=state.q, state_q_dot=state.q_dot,
+                     state_f_n=state.f_n, x_d=x_d, x_dot_d=x_dot_d, f_d=f_d, q=q, q_dot=q_dot, f=f)
         if self._cycle is not None:
             for name, g in zip(("K", "D", "K_P", "K_D"), self._gains):
                 if g.shape[0] not in (1, B):

@@ -19,10 +19,16 @@ class Status(IntEnum):
 
 
 def check_shapes(batch: int, dof: int, dtype: torch.dtype, device: torch.device, **tensors: torch.Tensor) -> None:
-    """Raise for inputs that cannot be checked per robot at all (wrong type, shape, dtype or device)."""
-    widths = {"x_d": 7, "x_dot_d": 6, "f_d": 6, "f": 6, "q": dof, "q_dot": dof}
-    for name, t in tensors.items():
-        want = (batch, widths[name])
+    """Raise for inputs that cannot be checked per robot at all (wrong type, shape, dtype or device).
+
+    The fused cycle hands raw pointers to a kernel launched over ``batch`` rows, so a wrong shape here would
+    read out of bounds; ``state_q`` / ``state_q_dot`` / ``state_f_n`` name the :class:`ControllerState` fields.
+    """
+    widths = {"x_d": 7, "x_dot_d": 6, "f_d": 6, "f": 6, "q": dof, "q_dot": dof,
+              "state_q": dof, "state_q_dot": dof, "state_f_n": 6}
+    for key, t in tensors.items():
+        want = (batch, widths[key])
+        name = key.replace("state_", "state.")
         if not isinstance(t, torch.Tensor):
             raise TypeError(f"{name} must be a torch.Tensor of shape {want}, got {type(t).__name__}")
         if tuple(t.shape) != want:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass, field
 
 
@@ -51,10 +52,18 @@ class SimParams:
             v = float(getattr(self, name))
             if not math.isfinite(v) or v < 0.0:
                 raise ValueError(f"SimParams.{name} must be finite and >= 0, got {v!r}")
-        if len(self.inertia) != 3 or min(self.inertia) <= 0.0:
-            raise ValueError(f"SimParams.inertia must be 3 positive principal moments in kg m^2, got {self.inertia}")
-        if int(self.substeps) < 1:
-            raise ValueError(f"SimParams.substeps must be >= 1, got {self.substeps}")
+        # `min(inertia) <= 0` alone lets NaN through (every comparison with NaN is False)
+        try:
+            moments = [float(v) for v in self.inertia]
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"SimParams.inertia must be 3 positive principal moments in kg m^2, got {self.inertia!r}") from err
+        if len(moments) != 3 or not all(math.isfinite(v) and v > 0.0 for v in moments):
+            raise ValueError(f"SimParams.inertia must be 3 finite positive principal moments in kg m^2, got {self.inertia}")
+        sub = self.substeps
+        if isinstance(sub, bool) or not isinstance(sub, numbers.Real) or not math.isfinite(sub) or sub != int(sub) or sub < 1:
+            raise ValueError(f"SimParams.substeps must be an integer >= 1, got {self.substeps!r}")
+        if not math.isfinite(float(self.success_angle)) or self.success_angle > math.pi:
+            raise ValueError(f"SimParams.success_angle must be in (0, pi] rad, got {self.success_angle}")
         self.inertia = tuple(float(v) for v in self.inertia)
         self.substeps = int(self.substeps)
 

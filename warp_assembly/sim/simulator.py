@@ -128,15 +128,16 @@ class AssemblySim:
         params: overrides ``task.sim_params`` when given.
         device: Warp/torch device, e.g. ``"cpu"`` or ``"cuda:0"``.
         cluster_cell: edge (m) of the broad-phase cells; default ``default_cluster_cell(task)``.
-        nonfinite_input: ``"raise"`` (default) rejects a non-finite ``f_h`` with an error naming the worlds;
-            ``"flag"`` marks those worlds ``nonfinite_input`` and leaves the others running.
+        nonfinite_input: ``"flag"`` (default) marks worlds with a non-finite ``f_h`` ``nonfinite_input`` and
+            freezes them; the other worlds run on bit-identically. ``"raise"`` rejects the whole step with an
+            error naming the worlds (for debugging a controller).
         threads: CPU only: the batch is split into this many contiguous chunks launched from a thread
             pool (Warp's CPU backend runs one kernel launch on one thread; ctypes releases the GIL, so
             chunks run in parallel). Default: the number of usable cores. Ignored on CUDA.
     """
 
     def __init__(self, task: AssemblyTask, num_worlds: int, params: SimParams | None = None, device: str = "cpu",
-                 cluster_cell: float | None = None, nonfinite_input: str = "raise", threads: int | None = None):
+                 cluster_cell: float | None = None, nonfinite_input: str = "flag", threads: int | None = None):
         if int(num_worlds) < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         if nonfinite_input not in ("raise", "flag"):
@@ -197,13 +198,22 @@ class AssemblySim:
         n = len(idx)
         x = self._as_batch(start_poses, 7, "start_poses", rows=n)
         qn = x[:, 3:].norm(dim=1)
-        if not torch.isfinite(x).all():
-            raise ValueError("start_poses contain NaN or inf")
+        # a start is chosen by the caller, so a bad one is refused (naming its worlds) rather than flagged
+        bad = ~torch.isfinite(x).all(dim=1)
+        if bad.any():
+            raise ValueError(f"start_poses contain NaN or inf for worlds {idx[bad.nonzero()[:, 0]].tolist()[:8]}")
         if ((qn - 1.0).abs() > 1e-3).any():
             bad = idx[((qn - 1.0).abs() > 1e-3).nonzero()[:, 0]].tolist()[:8]
             raise ValueError(f"start_poses quaternions must be unit [qw, qx, qy, qz]; worlds {bad} have norms "
                              f"{qn[(qn - 1.0).abs() > 1e-3][:8].tolist()}")
         xd = torch.zeros(n, 6, device=self.device) if start_twists is None else self._as_batch(start_twists, 6, "start_twists", rows=n)
+        bad = ~torch.isfinite(xd).all(dim=1)
+        if bad.any():
+            raise ValueError(f"start_twists contain NaN or inf for worlds {idx[bad.nonzero()[:, 0]].tolist()[:8]}")
+        fast = xd[:, :3].norm(dim=1) > self.params.max_speed
+        if fast.any():
+            raise ValueError(f"start_twists exceed max_speed {self.params.max_speed} m/s for worlds "
+                             f"{idx[fast.nonzero()[:, 0]].tolist()[:8]} (|v| = {xd[fast, :3].norm(dim=1)[:8].tolist()})")
         full_x = torch.zeros(self.num_worlds, 7, device=self.device)
         full_xd = torch.zeros(self.num_worlds, 6, device=self.device)
         mask = torch.zeros(self.num_worlds, dtype=torch.int32, device=self.device)
@@ -255,6 +265,25 @@ class AssemblySim:
         self.time += self.params.frame_dt
         self.world_time += self.params.frame_dt
         return self.state()
+
+    def flag(self, worlds, reason: str = "nonfinite_input") -> None:
+        """Mark ``worlds`` (indices (n,) or bool mask (B,)) unstable with ``reason`` (a ``STATUS_NAMES`` value):
+        they freeze until reset, like worlds the kernel flags. Used when a world's controller input was bad
+        (e.g. :attr:`skill_model.policy.SkillPolicy.status`). Worlds already flagged keep their first
+        reason. Does not synchronise with the device."""
+        codes = {v: k for k, v in STATUS_NAMES.items() if k != 0}
+        if reason not in codes:
+            raise ValueError(f"reason must be one of {sorted(codes)}, got {reason!r}")
+        st = wp.to_torch(self._status)
+        w = torch.as_tensor(worlds, device=self.device)
+        if w.dtype == torch.bool:
+            if w.shape != (self.num_worlds,):
+                raise ValueError(f"a world mask must have shape ({self.num_worlds},), got {tuple(w.shape)}")
+            mask = w
+        else:
+            mask = torch.zeros(self.num_worlds, dtype=torch.bool, device=self.device)
+            mask[self._world_index(w)] = True
+        st.masked_fill_(mask & (st == 0), codes[reason])
 
     def state(self) -> SimState:
         """The current frame (copies: later steps do not change a returned state)."""
