@@ -24,7 +24,14 @@ from warp_assembly.sim.pose import quat_angle
 if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run time would be circular
     from warp_assembly.tasks.base import AssemblyTask
 
-STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed"}
+STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed",
+                5: "wrench_out_of_range"}
+# Codes 0-4 are set by the kernel; 5 is set here, at the boundary, before the launch.
+STATUS_WRENCH_RANGE = 5
+# |f| [N] and |tau| [N m] of f_h beyond which an input is out of range: far above any teach device
+# (34 N / 3.4 N m toy brick, 100 N / 20 N m satellite), so they catch wrong units or a runaway controller.
+# The kernel flags excessive linear speed but not angular speed; this bound keeps |omega| <= tau / d_rot.
+DEFAULT_WRENCH_LIMIT = (1.0e4, 1.0e3)
 
 
 @dataclass
@@ -131,13 +138,16 @@ class AssemblySim:
         nonfinite_input: ``"flag"`` (default) marks worlds with a non-finite ``f_h`` ``nonfinite_input`` and
             freezes them; the other worlds run on bit-identically. ``"raise"`` rejects the whole step with an
             error naming the worlds (for debugging a controller).
+        wrench_limit: ``(force [N], torque [N m])``: a finite ``f_h`` whose force or torque norm exceeds these
+            is out of range: flagged ``wrench_out_of_range`` (or raised, with ``nonfinite_input="raise"``).
         threads: CPU only: the batch is split into this many contiguous chunks launched from a thread
             pool (Warp's CPU backend runs one kernel launch on one thread; ctypes releases the GIL, so
             chunks run in parallel). Default: the number of usable cores. Ignored on CUDA.
     """
 
     def __init__(self, task: AssemblyTask, num_worlds: int, params: SimParams | None = None, device: str = "cpu",
-                 cluster_cell: float | None = None, nonfinite_input: str = "flag", threads: int | None = None):
+                 cluster_cell: float | None = None, nonfinite_input: str = "flag", threads: int | None = None,
+                 wrench_limit: tuple[float, float] = DEFAULT_WRENCH_LIMIT):
         if int(num_worlds) < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         if nonfinite_input not in ("raise", "flag"):
@@ -147,6 +157,10 @@ class AssemblySim:
         self.params = params if params is not None else task.sim_params
         self.device = str(wp.get_device(device))
         self.nonfinite_input = nonfinite_input
+        limit = tuple(float(v) for v in wrench_limit)
+        if len(limit) != 2 or not all(v > 0 for v in limit):  # NaN fails `v > 0`
+            raise ValueError(f"wrench_limit must be (force N, torque N m), both > 0, got {wrench_limit}")
+        self.wrench_limit = limit
         B = self.num_worlds
         geo = contact_geometry(task, self.device, cluster_cell)
         self._passive_shape, self._active_shape = geo.passive_shape, geo.active_shape
@@ -239,10 +253,18 @@ class AssemblySim:
         Worlds flagged unstable stay frozen (and keep their flag) until reset.
         """
         f = self._as_batch(f_h, 6, "f_h")
+        # non-finite rows are left to the kernel's own per-world check (status nonfinite_input)
+        too_big = ((f[:, :3].norm(dim=1) > self.wrench_limit[0]) | (f[:, 3:].norm(dim=1) > self.wrench_limit[1])) \
+            & torch.isfinite(f.sum(dim=1))
         if self.nonfinite_input == "raise":
             bad = ~torch.isfinite(f).all(dim=1)
             if bad.any():
                 raise ValueError(f"f_h holds NaN/inf for worlds {bad.nonzero()[:, 0].tolist()[:16]}")
+            if too_big.any():
+                raise ValueError(f"f_h exceeds wrench_limit {self.wrench_limit} (N, N m) for worlds "
+                                 f"{too_big.nonzero()[:, 0].tolist()[:16]}")
+        st = wp.to_torch(self._status)
+        st.masked_fill_(too_big & (st == 0), STATUS_WRENCH_RANGE)
         self._f_h.copy_(f)
         f_wp = wp.from_torch(self._f_h, dtype=wp.spatial_vector)
 
