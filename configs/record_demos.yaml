@@ -1,10 +1,10 @@
 # Record demonstrations with the human-like scripted operators (thesis 3.2.4): scripts/record_demos.py
 defaults:
+  - task: toy_brick      # configs/task/: task=peg_in_hole | satellite_cube | mesh_pair
   - operator: default
   - _self_
 
-task: toy_brick
-task_kwargs: {}
+task_kwargs: {}          # extra keyword arguments for make_task, over the task config's kwargs
 device: cpu              # simulator and operators ("cuda:0" where there is one)
 num_demos: 64            # successful demonstrations to keep (failed trials are discarded, as in the thesis)
 num_worlds: 128          # B worlds in lockstep; finished ones are refilled with new trials
@@ -12,7 +12,7 @@ num_operators: 12        # people in the session; trial j goes to operator j mod
 max_duration_s: 60.0     # a trial not assembled by then is discarded
 settle_frames: 10        # frames recorded after success (still assembled on the last one)
 seed: 0
-dataset: data/demos_${task}.hdf5   # relative to the launch directory; appended to
+dataset: data/demos_${task.name}.hdf5   # relative to the launch directory; appended to
 write_every: 250         # append to the dataset every this many demos (a crash loses at most these)
 valid_fraction: 0.1
 torch_threads: 1         # the operators' small tensor ops run fastest single-threaded on a busy CPU

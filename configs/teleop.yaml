@@ -1,10 +1,13 @@
 # Teleoperated demonstrations with a teach device (thesis section 3.2.3): scripts/teleoperate.py
-task: toy_brick
-task_kwargs: {}
+defaults:
+  - task: toy_brick      # configs/task/: task=peg_in_hole | satellite_cube | mesh_pair
+  - _self_
+
+task_kwargs: {}          # extra keyword arguments for make_task, over the task config's kwargs
 device: cpu            # simulator device ("cuda:0" where there is one)
 input: keyboard        # keyboard | spacemouse (pip install 'compliant-assembly[spacemouse]')
 n_demos: 10
-dataset: data/teleop_${task}.hdf5   # relative to the directory you launch from; appended to
+dataset: data/teleop_${task.name}.hdf5   # relative to the directory you launch from; appended to
 seed: 0
 
 teach_device:

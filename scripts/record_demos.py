@@ -28,7 +28,9 @@ from warp_assembly.atomic_io import atomic_write_text  # noqa: E402
 def main(cfg: DictConfig) -> None:
     out = Path(HydraConfig.get().runtime.output_dir)
     torch.set_num_threads(int(cfg.torch_threads))
-    task = make_task(cfg.task, **OmegaConf.to_container(cfg.task_kwargs))
+    # the task group (configs/task/) gives name and kwargs; task_kwargs adds or overrides some
+    kwargs = {**OmegaConf.to_container(cfg.task.kwargs, resolve=True), **OmegaConf.to_container(cfg.task_kwargs)}
+    task = make_task(cfg.task.name, **kwargs)
     rec = RecordConfig(
         num_demos=cfg.num_demos, num_worlds=cfg.num_worlds, num_operators=cfg.num_operators,
         max_duration_s=cfg.max_duration_s, settle_frames=cfg.settle_frames, seed=cfg.seed,

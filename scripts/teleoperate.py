@@ -25,7 +25,9 @@ from warp_assembly.teach.session import RerunViewer, SessionConfig, run_session,
 @hydra.main(config_path="../configs", config_name="teleop", version_base=None)
 def main(cfg: DictConfig) -> None:
     out = Path(HydraConfig.get().runtime.output_dir)
-    task = make_task(cfg.task, **OmegaConf.to_container(cfg.task_kwargs))
+    # the task group (configs/task/) gives name and kwargs; task_kwargs adds or overrides some
+    kwargs = {**OmegaConf.to_container(cfg.task.kwargs, resolve=True), **OmegaConf.to_container(cfg.task_kwargs)}
+    task = make_task(cfg.task.name, **kwargs)
     sim = AssemblySim(task, 1, task.sim_params, device=cfg.device)
     td = cfg.teach_device
     model = TeachDeviceModel.from_bounds(
