@@ -1,0 +1,324 @@
+"""The commands documented in README.md, docs/*.md and the scripts' docstrings, and their smoke forms.
+
+:func:`collect` finds every ``python scripts/...``, ``python -m ...`` and ``bash scripts/...`` command (fenced
+blocks, inline code, docstring usage lines; ``\\`` continuations, ``&&`` chains, optional ``[...]`` arguments,
+a ``for`` loop's body). :func:`smoke` turns one into an argument vector at smoke size: the documented
+arguments are kept, arguments that only set the size are replaced by small ones, placeholders (``<time>``,
+``CHECKPOINT``, ``data/toy.hdf5``, ...) point at files this run made, and every output goes to a temporary
+folder. A command that cannot shrink raises :class:`CannotRun` with the reason, from :data:`CANNOT_RUN`.
+
+``python tests/doc_commands.py JOBS.json RESULTS.json`` runs the jobs one after another in this process
+(``runpy``, as ``python script.py`` would, so torch/Warp/Hydra import once), from the repository root as
+the documents say, and writes each outcome. Sweeps run their jobs one at a time (``hydra.launcher.n_jobs=1``).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import re
+import shlex
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class CannotRun(Exception):
+    """A documented command that is listed as not runnable at smoke size (the message says why)."""
+
+
+#: documented commands that are not run, matched by regular expression, with the reason
+CANNOT_RUN = {
+    r"^bash scripts/setup_env\.sh": "installs packages; CI runs it as its first step",
+    r"^TORCH_SPEC=": "installs packages (another torch build)",
+    r"^python -m pytest": "the test suite itself",
+    r"^python scripts/teleoperate\.py": "interactive: a SpaceMouse or key presses in a terminal, in real time",
+    r"^python scripts/replay\.py (?!--dataset)": "opens the Rerun viewer on a recording",
+    r"submitit_slurm": "needs a Slurm cluster with GPUs",
+    r"^python -m warp_assembly\.assets\.make_meshes": "rewrites the shipped STL files inside the package",
+}
+
+
+@dataclass(frozen=True)
+class Command:
+    source: str  # file (relative to the repository) it was found in
+    text: str  # the command as documented, normalised to one line
+
+
+def _docstring_lines(path: Path) -> list[str]:
+    doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+    return doc.splitlines()
+
+
+def _commands_in_lines(lines: list[str]) -> list[str]:
+    out, buf = [], ""
+    for raw in lines:
+        line = raw.strip()
+        if buf:
+            line = buf + " " + line
+            buf = ""
+        if line.endswith("\\"):
+            buf = line[:-1].strip()
+            continue
+        line = re.sub(r"\s+#.*$", "", line)  # trailing comment
+        if line.startswith("for ") and " do" in line:  # shell loop header: the body follows
+            continue
+        for part in line.split("&&"):
+            part = part.strip()
+            if re.match(r"^(python |bash |TORCH_SPEC=)", part):
+                out.append(part)
+    return out
+
+
+def collect(root: Path = ROOT) -> list[Command]:
+    """Every documented command, first occurrence kept, in document order."""
+    found: list[Command] = []
+    for md in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
+        lines: list[str] = []
+        fence = None  # language of the open fenced block, "" for none given
+        for line in md.read_text().splitlines():
+            if line.lstrip().startswith("```"):
+                fence = line.strip()[3:].strip() if fence is None else None
+                continue
+            if fence is None:  # prose: inline code spans
+                lines += re.findall(r"`((?:python|bash|TORCH_SPEC=)[^`]*)`", line)
+            elif fence in ("", "bash", "sh", "shell", "console"):
+                lines.append(line)
+        found += [Command(str(md.relative_to(root)), c) for c in _commands_in_lines(lines)]
+    for script in sorted((root / "scripts").glob("*.py")):
+        found += [Command(str(script.relative_to(root)), c) for c in _commands_in_lines(_docstring_lines(script))]
+    seen, unique = set(), []
+    for c in found:
+        key = " ".join(c.text.split())
+        if key not in seen:
+            seen.add(key)
+            unique.append(Command(c.source, key))
+    return unique
+
+
+def cannot_run_reason(text: str) -> str | None:
+    for pattern, reason in CANNOT_RUN.items():
+        if re.search(pattern, text):
+            return reason
+    return None
+
+
+# ---------------------------------------------------------------------------------------------- smoke forms
+
+@dataclass(frozen=True)
+class Fixtures:
+    """Files the smoke runs refer to: a dataset, a trained run folder, a sweep folder, a scratch folder."""
+
+    dataset: Path
+    train_run: Path
+    sweep: Path
+    scratch: Path
+
+
+TRAIN_SMOKE = {"progress": "false", "threads": "1", "train.iterations": "10", "train.batch_size": "16",
+               "train.eval_interval": "5", "train.checkpoint_interval": "5", "train.eval_samples": "32",
+               "skill.param_budget": "3000", "skill.budget_exceptions": "{}", "skill.stride": "1"}
+EVAL_SMOKE = {"eval.rollouts": "2", "eval.batch": "2", "eval.time_limits": "[0.1,0.2]", "eval.record_worlds": "1",
+              "progress": "false", "threads": "1"}
+HYDRA_SMOKE = {
+    "simulate.py": {"num_worlds": "2", "duration_s": "0.05", "record_worlds": "1"},
+    "record_demos.py": {"num_demos": "1", "num_worlds": "4", "num_operators": "1", "max_duration_s": "20"},
+    "train_skill.py": TRAIN_SMOKE,
+    "eval_skill.py": EVAL_SMOKE,
+    "analyze_dataset.py": {},
+    "fit_contact_params.py": {"fit.iterations": "2", "case.frames": "10"},
+    **{f"exp_{n}.py": {"smoke": "true"} for n in ("fig5_15_waypoints", "fig5_16_tracking", "fig5_17_singularity",
+                                                   "fig5_18_sliding", "fig5_19_compliance", "stability_map")},
+}
+ARGPARSE_SMOKE = {
+    "bench_sim.py": {"--worlds": ["8"], "--frames": ["2"], "--repeats": ["1"], "--tasks": ["peg_in_hole"],
+                     "--newton-frames": ["2"]},
+    "bench_fdcc.py": {"--repeats": ["1"], "--pin-configs": ["20"]},
+    "bench_fdcc_control.py": {"--repeats": ["1"]},
+    "bench_train.py": {"--repeats": ["1"], "--plateau-iterations": ["40"], "--budget": ["3000"], "--memory": ["5"],
+                      "--batch-size": ["16"]},
+    "plot_sweep.py": {"--limit": ["0.3"]},  # the smoke sweep's longest time limit
+    "replay.py": {},
+}
+STUDIES = ("study_heatmaps", "study_singular_path", "study_conditioning", "study_near_singular", "study_timing")
+
+
+def _substitute(token: str, fx: Fixtures, n: int) -> str:
+    ds = str(fx.dataset)
+    rules = [
+        (r"outputs/train_skill/(<time>|\.\.\.)/checkpoint\.pt", str(fx.train_run / "checkpoint.pt")),
+        (r"^CHECKPOINT$", str(fx.train_run / "checkpoint.pt")),
+        (r"outputs/train_skill/<time>", str(fx.train_run)),
+        (r"multirun/sweep_[^/]+/(<time>|[\d_-]+)", str(fx.sweep)),
+        (r"^dataset=.*$", f"dataset={ds}"),
+        (r"^(data/[\w.]+\.hdf5|demos\.h5|/shared/demos\.hdf5)$", ds),
+        (r"^demos\.rrd$", str(fx.scratch / f"replay_{n}.rrd")),
+        (r"\$s$", "2.0"),
+    ]
+    for pattern, repl in rules:
+        token = re.sub(pattern, repl, token)
+    return token
+
+
+def _merge_hydra(args: list[str], smoke: dict[str, str]) -> list[str]:
+    """Documented overrides with the size keys replaced by ``smoke``'s (Hydra refuses a key given twice)."""
+    kept = [a for a in args if not ("=" in a and a.split("=", 1)[0].lstrip("+~") in smoke)]
+    return kept + [f"{k}={v}" for k, v in smoke.items()]
+
+
+def _merge_argparse(args: list[str], smoke: dict[str, list[str]]) -> list[str]:
+    out, i = [], 0
+    while i < len(args):
+        a = args[i]
+        if a in smoke:
+            i += 1
+            while i < len(args) and not args[i].startswith("--"):
+                i += 1
+            continue
+        out.append(a)
+        i += 1
+    for k, v in smoke.items():
+        out += [k, *v]
+    return out
+
+
+def smoke(command: Command, fx: Fixtures, n: int) -> list[str]:
+    """``[script path, *arguments]`` running ``command`` at smoke size; :class:`CannotRun` if it is listed."""
+    reason = cannot_run_reason(command.text)
+    if reason:
+        raise CannotRun(reason)
+    tokens = shlex.split(command.text.replace("[", " ").replace("]", " ") if "=[" not in command.text
+                         else command.text)
+    if tokens[0] != "python" or not tokens[1].startswith("scripts/"):
+        raise ValueError(f"no smoke rule for {command.text!r}")
+    script, args = tokens[1].split("/", 1)[1], tokens[2:]
+    args = [_substitute(a, fx, n) for a in args if a not in ("--spawn",)]
+    run_dir = fx.scratch / f"run_{n}"
+    name = script.removesuffix(".py")
+    if name in STUDIES:
+        if "--config-name" not in args:  # the full study: its documented smoke config instead
+            args = ["--config-name", f"{name}_smoke", *args]
+        return [script, *args, f"hydra.run.dir={run_dir}"]
+    if script in ARGPARSE_SMOKE:
+        if script == "replay.py" and "--out" not in args:
+            args += ["--out", str(fx.scratch / f"replay_{n}.rrd")]
+        return [script, *_merge_argparse(args, ARGPARSE_SMOKE[script])]
+    if script not in HYDRA_SMOKE:
+        raise ValueError(f"no smoke rule for script {script!r} ({command.text!r})")
+    size = dict(HYDRA_SMOKE[script])
+    if script == "record_demos.py":
+        size["dataset"] = str(fx.scratch / f"recorded_{n}.hdf5")  # never append to a documented dataset
+    if script == "eval_skill.py" and "--config-name" in args:  # a sweep: train + evaluate each job, in process
+        size = {**TRAIN_SMOKE, **EVAL_SMOKE, "eval.rollouts": "2", "hydra.launcher.n_jobs": "1",
+                "hydra.sweep.dir": str(fx.scratch / f"sweep_{n}"),
+                "hydra.sweep.subdir": "${hydra.job.num}"}  # job folders named by the overrides get too long
+    merged = _merge_hydra(args, size)
+    if not any(a.startswith("hydra.run.dir=") for a in merged):
+        merged.append(f"hydra.run.dir={run_dir}")
+    return [script, *merged]
+
+
+# ---------------------------------------------------------------------------------------------- jobs
+
+def write_dataset(path: Path) -> None:
+    """A small toy-brick dataset (synthetic demonstrations, robomimic layout with every mask)."""
+    from skill_model.synthetic import synthetic_demos
+    from warp_assembly.dataset import Demo, make_env_args, write_demos
+    from warp_assembly.tasks.library import make_task
+
+    task = make_task("toy_brick")
+    demos = [Demo(x=d.x, x_dot=d.x_dot, f_h=d.f_h, t=d.t,
+                  meta={"task": "toy_brick", "start_pose": d.x[0], "seed": i, "success": True})
+             for i, d in enumerate(synthetic_demos(12, seed=0, min_steps=120, max_steps=200))]
+    write_demos(path, demos, make_env_args("toy_brick", task.sim_params.to_dict()), valid_fraction=0.25, seed=0)
+
+
+def job_key(argv: list[str], fx: Fixtures) -> str:
+    """Identity of a smoke run: its arguments without the output folders (which differ per command)."""
+    return json.dumps([a for a in argv if not a.startswith(("hydra.run.dir=", "hydra.sweep.dir="))
+                       and str(fx.scratch) not in a])
+
+
+def build_jobs(tmp: Path, commands: list[Command]) -> tuple[list[dict], dict[str, int], Fixtures]:
+    """Fixtures in ``tmp`` and the job list: the two producers first, then each distinct smoke run once."""
+    fx = Fixtures(dataset=tmp / "toy.hdf5", train_run=tmp / "train_run", sweep=tmp / "sweep_fixture",
+                  scratch=tmp / "scratch")
+    fx.scratch.mkdir(parents=True, exist_ok=True)
+    write_dataset(fx.dataset)
+    jobs = [
+        {"index": -1, "text": "fixture: train run",
+         "argv": ["train_skill.py", f"dataset={fx.dataset}", f"hydra.run.dir={fx.train_run}",
+                  *[f"{k}={v}" for k, v in TRAIN_SMOKE.items()]]},
+        {"index": -2, "text": "fixture: sweep",
+         "argv": ["eval_skill.py", "--config-name", "sweep/k_smoke", f"dataset={fx.dataset}", "hydra.launcher.n_jobs=1",
+                  f"hydra.sweep.dir={fx.sweep}"]},
+    ]
+    seen: dict[str, int] = {}
+    for i, c in enumerate(commands):
+        try:
+            argv = smoke(c, fx, i)
+        except CannotRun:
+            continue
+        key = job_key(argv, fx)
+        if key not in seen:
+            seen[key] = i
+            jobs.append({"index": i, "text": c.text, "argv": argv})
+    return jobs, seen, fx
+
+
+# ---------------------------------------------------------------------------------------------- runner
+
+def run_in_process(argv: list[str]) -> tuple[bool, str, float]:
+    """Run ``scripts/<argv[0]>`` with ``argv[1:]`` as ``python`` would (``__main__``); (ok, error, seconds)."""
+    import runpy
+
+    from hydra.core.global_hydra import GlobalHydra
+
+    script = str(ROOT / "scripts" / argv[0])
+    old_argv = sys.argv
+    sys.argv = [script, *argv[1:]]
+    t0 = time.perf_counter()
+    try:
+        GlobalHydra.instance().clear()
+        runpy.run_path(script, run_name="__main__")
+        return True, "", time.perf_counter() - t0
+    except SystemExit as exc:  # argparse/hydra exit codes; Hydra exits 1 after printing the error
+        ok = exc.code in (0, None)
+        return ok, "" if ok else f"SystemExit({exc.code})", time.perf_counter() - t0
+    except BaseException:  # noqa: BLE001 - every failure is reported, the next job still runs
+        return False, traceback.format_exc()[-4000:], time.perf_counter() - t0
+    finally:
+        sys.argv = old_argv
+        GlobalHydra.instance().clear()
+
+
+def main(jobs_path: str, results_path: str) -> None:
+    import os
+
+    jobs_path, results_path = os.path.abspath(jobs_path), os.path.abspath(results_path)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    os.environ.setdefault("HYDRA_FULL_ERROR", "1")
+    sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
+    jobs = json.loads(Path(jobs_path).read_text())
+    os.chdir(ROOT)  # the documents say "from the repository root"; every output path is absolute
+    results = []
+    for job in jobs:
+        ok, err, dt = run_in_process(job["argv"])
+        results.append({**job, "ok": ok, "error": err, "seconds": round(dt, 2)})
+        print(f"{'ok ' if ok else 'FAIL'} {dt:6.1f}s {job['text']}", flush=True)
+        Path(results_path).write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "--build":  # python tests/doc_commands.py --build DIR: write DIR/jobs.json (debugging)
+        sys.path[:0] = [str(ROOT)]
+        d = Path(sys.argv[2])
+        (d / "jobs.json").write_text(json.dumps(build_jobs(d, collect())[0], indent=1))
+    else:
+        main(sys.argv[1], sys.argv[2])
