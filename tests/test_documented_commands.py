@@ -8,6 +8,7 @@ that make a checkpoint and a sweep folder come first.
 """
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -48,7 +49,8 @@ def results(tmp_path_factory):
     jobs_path, results_path = tmp / "jobs.json", tmp / "results.json"
     jobs_path.write_text(json.dumps(jobs))
     proc = subprocess.run([sys.executable, str(Path(dc.__file__)), str(jobs_path), str(results_path)],
-                          cwd=tmp, capture_output=True, text=True, timeout=1500)
+                          cwd=tmp, capture_output=True, text=True, timeout=1500,
+                          env={**os.environ, "PYTHONPATH": os.pathsep.join([str(dc.ROOT), os.environ.get("PYTHONPATH", "")])})
     assert results_path.exists(), proc.stderr[-4000:]
     done = {r["index"]: r for r in json.loads(results_path.read_text())}
     assert proc.returncode == 0, proc.stderr[-4000:]

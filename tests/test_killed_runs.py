@@ -21,13 +21,15 @@ from skill_model.curves import read_curve_csv
 from warp_assembly.dataset import DatasetError, load_demos
 
 ROOT = Path(__file__).resolve().parents[1]
-RNG = np.random.default_rng(12)  # the kill points: random, but the same in every CI run
+RNG = np.random.default_rng(12)
+# the scripts import this checkout's packages (not another editable install of the project)
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}  # the kill points: random, but the same in every CI run
 
 
 def _kill_after(cmd, cwd, delay_s, ready=None, timeout=240):
     """Start ``cmd``; SIGKILL it ``delay_s`` after ``ready()`` first holds (or after start). Returns its rc."""
     proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+                            start_new_session=True, env=ENV)
     t_end = time.monotonic() + timeout
     while ready is not None and not ready() and proc.poll() is None and time.monotonic() < t_end:
         time.sleep(0.05)
@@ -47,7 +49,7 @@ def _record_cmd(data, run):
 def test_killed_recorder_keeps_every_flushed_demo(tmp_path):
     full = tmp_path / "full.hdf5"
     subprocess.run(_record_cmd(full, tmp_path / "run_full"), cwd=tmp_path, check=True, capture_output=True,
-                   timeout=600)
+                   timeout=600, env=ENV)
     ref = load_demos(full)
     assert len(ref) == 4
     outcomes = []
@@ -78,7 +80,7 @@ def test_killed_recorder_keeps_every_flushed_demo(tmp_path):
     last = tmp_path / "killed_2.hdf5"
     before = len(load_demos(last)) if last.exists() else 0
     subprocess.run([*_record_cmd(last, tmp_path / "run_relaunch")[:-1], "seed=3", "num_demos=1"], cwd=tmp_path,
-                   check=True, capture_output=True, timeout=600)
+                   check=True, capture_output=True, timeout=600, env=ENV)
     assert len(load_demos(last)) == before + 1
 
 
@@ -103,7 +105,8 @@ def _train_cmd(data, run):
 def test_killed_training_resumes_to_the_same_curve(tmp_path):
     data = tmp_path / "tiny.hdf5"
     _tiny_dataset(data)
-    subprocess.run(_train_cmd(data, tmp_path / "full"), cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    subprocess.run(_train_cmd(data, tmp_path / "full"), cwd=tmp_path, check=True, capture_output=True, timeout=300,
+                   env=ENV)
     ref_curve = read_curve_csv(tmp_path / "full" / "curve.csv")
     ref = load_checkpoint(tmp_path / "full" / "checkpoint.pt")
     run = tmp_path / "killed"
@@ -114,7 +117,8 @@ def test_killed_training_resumes_to_the_same_curve(tmp_path):
         kills += rc == -signal.SIGKILL
         load_checkpoint(ckpt)  # whatever the kill hit, the checkpoint on disk is whole
     assert kills >= 1
-    subprocess.run(_train_cmd(data, run), cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    subprocess.run(_train_cmd(data, run), cwd=tmp_path, check=True, capture_output=True, timeout=300,
+                   env=ENV)
     curve = read_curve_csv(run / "curve.csv")
     keys = ("iteration", "train_loss", "eval_loss", "eval_mse")
     np.testing.assert_array_equal([[r[k] for k in keys] for r in curve], [[r[k] for k in keys] for r in ref_curve])
