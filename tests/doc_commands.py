@@ -141,6 +141,7 @@ ARGPARSE_SMOKE = {
     "bench_fdcc_control.py": {"--repeats": ["1"]},
     "bench_train.py": {"--repeats": ["1"], "--plateau-iterations": ["40"], "--budget": ["3000"], "--memory": ["5"],
                       "--batch-size": ["16"]},
+    "fuzz_sim.py": {"--worlds": ["16"], "--frames": ["3"], "--tasks": ["peg_in_hole"], "--rounds": ["1"]},
     "plot_sweep.py": {"--limit": ["0.3"]},  # the smoke sweep's longest time limit
     "replay.py": {},
 }
@@ -206,6 +207,8 @@ def smoke(command: Command, fx: Fixtures, n: int) -> list[str]:
     if script in ARGPARSE_SMOKE:
         if script == "replay.py" and "--out" not in args:
             args += ["--out", str(fx.scratch / f"replay_{n}.rrd")]
+        if script == "fuzz_sim.py":
+            args = _merge_argparse(args, {"--out": [str(fx.scratch / f"fuzz_{n}")]})
         return [script, *_merge_argparse(args, ARGPARSE_SMOKE[script])]
     if script not in HYDRA_SMOKE:
         raise ValueError(f"no smoke rule for script {script!r} ({command.text!r})")
