@@ -181,7 +181,7 @@ def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, 
         dist = torch.where(live, d, dist)
         finished = new_ok | new_fail
         if bool(finished.any()):
-            plant.sim.park(finished)  # a finished trial costs no more simulation
+            plant.sim.flag(finished, "parked")  # a finished trial costs no more simulation
         done = done | finished
         curve.append(dist.cpu().numpy().astype(np.float32))
         if W:

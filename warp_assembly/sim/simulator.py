@@ -27,8 +27,14 @@ if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run
     from warp_assembly.tasks.base import AssemblyTask
 
 STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed", 5: "coupling",
-                6: "parked", 7: "depth_jump"}
+                6: "parked", 7: "depth_jump", 8: "wrench_out_of_range"}
+# Codes 0-5 and 7 are set by the kernel; 6 by park(), 8 here, at the boundary, before the launch.
 PARKED = 6
+STATUS_WRENCH_RANGE = 8
+# |f| [N] and |tau| [N m] of f_h beyond which an input is out of range: far above any teach device
+# (34 N / 3.4 N m toy brick, 100 N / 20 N m satellite), so they catch wrong units or a runaway controller.
+# The kernel flags excessive linear speed but not angular speed; this bound keeps |omega| <= tau / d_rot.
+DEFAULT_WRENCH_LIMIT = (1.0e4, 1.0e3)
 
 
 @dataclass
@@ -134,8 +140,11 @@ class AssemblySim:
         params: overrides ``task.sim_params`` when given.
         device: Warp/torch device, e.g. ``"cpu"`` or ``"cuda:0"``.
         cluster_cell: edge (m) of the broad-phase cells; default ``default_cluster_cell(task)``.
-        nonfinite_input: ``"raise"`` (default) rejects a non-finite ``f_h`` with an error naming the worlds;
-            ``"flag"`` marks those worlds ``nonfinite_input`` and leaves the others running.
+        nonfinite_input: ``"flag"`` (default) marks worlds with a non-finite ``f_h`` ``nonfinite_input`` and
+            freezes them; the other worlds run on bit-identically. ``"raise"`` rejects the whole step with an
+            error naming the worlds (for debugging a controller).
+        wrench_limit: ``(force [N], torque [N m])``: a finite ``f_h`` whose force or torque norm exceeds these
+            is out of range: flagged ``wrench_out_of_range`` (or raised, with ``nonfinite_input="raise"``).
         threads: CPU only: the batch is split into this many contiguous chunks launched from a thread
             pool (Warp's CPU backend runs one kernel launch on one thread; ctypes releases the GIL, so
             chunks run in parallel). Default: the number of usable cores. Ignored on CUDA.
@@ -144,8 +153,8 @@ class AssemblySim:
     """
 
     def __init__(self, task: AssemblyTask, num_worlds: int, params: SimParams | None = None, device: str = "cpu",
-                 cluster_cell: float | None = None, nonfinite_input: str = "raise", threads: int | None = None,
-                 coupling: CouplingConfig | None = None):
+                 cluster_cell: float | None = None, nonfinite_input: str = "flag", threads: int | None = None,
+                 wrench_limit: tuple[float, float] = DEFAULT_WRENCH_LIMIT, coupling: CouplingConfig | None = None):
         if int(num_worlds) < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         if nonfinite_input not in ("raise", "flag"):
@@ -155,6 +164,10 @@ class AssemblySim:
         self.params = params if params is not None else task.sim_params
         self.device = str(wp.get_device(device))
         self.nonfinite_input = nonfinite_input
+        limit = tuple(float(v) for v in wrench_limit)
+        if len(limit) != 2 or not all(v > 0 for v in limit):  # NaN fails `v > 0`
+            raise ValueError(f"wrench_limit must be (force N, torque N m), both > 0, got {wrench_limit}")
+        self.wrench_limit = limit
         B = self.num_worlds
         geo = contact_geometry(task, self.device, cluster_cell)
         self._passive_shape, self._active_shape = geo.passive_shape, geo.active_shape
@@ -211,13 +224,22 @@ class AssemblySim:
         n = len(idx)
         x = self._as_batch(start_poses, 7, "start_poses", rows=n)
         qn = x[:, 3:].norm(dim=1)
-        if not torch.isfinite(x).all():
-            raise ValueError("start_poses contain NaN or inf")
+        # a start is chosen by the caller, so a bad one is refused (naming its worlds) rather than flagged
+        bad = ~torch.isfinite(x).all(dim=1)
+        if bad.any():
+            raise ValueError(f"start_poses contain NaN or inf for worlds {idx[bad.nonzero()[:, 0]].tolist()[:8]}")
         if ((qn - 1.0).abs() > 1e-3).any():
             bad = idx[((qn - 1.0).abs() > 1e-3).nonzero()[:, 0]].tolist()[:8]
             raise ValueError(f"start_poses quaternions must be unit [qw, qx, qy, qz]; worlds {bad} have norms "
                              f"{qn[(qn - 1.0).abs() > 1e-3][:8].tolist()}")
         xd = torch.zeros(n, 6, device=self.device) if start_twists is None else self._as_batch(start_twists, 6, "start_twists", rows=n)
+        bad = ~torch.isfinite(xd).all(dim=1)
+        if bad.any():
+            raise ValueError(f"start_twists contain NaN or inf for worlds {idx[bad.nonzero()[:, 0]].tolist()[:8]}")
+        fast = xd[:, :3].norm(dim=1) > self.params.max_speed
+        if fast.any():
+            raise ValueError(f"start_twists exceed max_speed {self.params.max_speed} m/s for worlds "
+                             f"{idx[fast.nonzero()[:, 0]].tolist()[:8]} (|v| = {xd[fast, :3].norm(dim=1)[:8].tolist()})")
         full_x = torch.zeros(self.num_worlds, 7, device=self.device)
         full_xd = torch.zeros(self.num_worlds, 6, device=self.device)
         mask = torch.zeros(self.num_worlds, dtype=torch.int32, device=self.device)
@@ -253,10 +275,18 @@ class AssemblySim:
         if self.coupling is not None:
             self._set_target(target_x, target_x_dot)
         f = self._as_batch(f_h, 6, "f_h")
+        # non-finite rows are left to the kernel's own per-world check (status nonfinite_input)
+        too_big = ((f[:, :3].norm(dim=1) > self.wrench_limit[0]) | (f[:, 3:].norm(dim=1) > self.wrench_limit[1])) \
+            & torch.isfinite(f.sum(dim=1))
         if self.nonfinite_input == "raise":
             bad = ~torch.isfinite(f).all(dim=1)
             if bad.any():
                 raise ValueError(f"f_h holds NaN/inf for worlds {bad.nonzero()[:, 0].tolist()[:16]}")
+            if too_big.any():
+                raise ValueError(f"f_h exceeds wrench_limit {self.wrench_limit} (N, N m) for worlds "
+                                 f"{too_big.nonzero()[:, 0].tolist()[:16]}")
+        st = wp.to_torch(self._status)
+        st.masked_fill_(too_big & (st == 0), STATUS_WRENCH_RANGE)
         self._f_h.copy_(f)
         f_wp = wp.from_torch(self._f_h, dtype=wp.spatial_vector)
 
@@ -285,6 +315,26 @@ class AssemblySim:
     def coupling_wrench(self) -> torch.Tensor:
         """(B, 6) view: wrench the coupling target exerted on the part over the last frame (O axes, about A)."""
         return wp.to_torch(self._coupling_wrench)
+
+    def flag(self, worlds, reason: str = "nonfinite_input") -> None:
+        """Mark ``worlds`` (indices (n,) or bool mask (B,)) unstable with ``reason`` (a ``STATUS_NAMES`` value):
+        they freeze until reset, like worlds the kernel flags. Used when a world's controller input was bad
+        (e.g. :attr:`skill_model.policy.SkillPolicy.status`), and with ``"parked"`` for a finished trial (it
+        then costs no more simulation and is not reported unstable). Worlds already flagged keep their first
+        reason. Does not synchronise with the device."""
+        codes = {v: k for k, v in STATUS_NAMES.items() if k != 0}
+        if reason not in codes:
+            raise ValueError(f"reason must be one of {sorted(codes)}, got {reason!r}")
+        st = wp.to_torch(self._status)
+        w = torch.as_tensor(worlds, device=self.device)
+        if w.dtype == torch.bool:
+            if w.shape != (self.num_worlds,):
+                raise ValueError(f"a world mask must have shape ({self.num_worlds},), got {tuple(w.shape)}")
+            mask = w
+        else:
+            mask = torch.zeros(self.num_worlds, dtype=torch.bool, device=self.device)
+            mask[self._world_index(w)] = True
+        st.masked_fill_(mask & (st == 0), codes[reason])
 
     def state(self) -> SimState:
         """The current frame (copies: later steps do not change a returned state)."""
@@ -327,15 +377,6 @@ class AssemblySim:
         """Worlds flagged unstable, with the reason: ``{world: reason}`` (parked worlds are not unstable)."""
         st = wp.to_torch(self._status).cpu()
         return {int(i): STATUS_NAMES[int(st[i])] for i in ((st != 0) & (st != PARKED)).nonzero()[:, 0]}
-
-    def park(self, worlds: torch.Tensor) -> None:
-        """Freeze the worlds in the bool mask ``worlds`` ``(B,)`` (a finished trial) until reset: the kernel
-        skips them, so they cost nothing. Worlds already flagged keep their flag."""
-        st = wp.to_torch(self._status)
-        mask = torch.as_tensor(worlds, device=st.device)
-        if mask.shape != (self.num_worlds,) or mask.dtype != torch.bool:
-            raise ValueError(f"worlds must be a bool mask of shape ({self.num_worlds},), got {mask.dtype} {tuple(mask.shape)}")
-        st[mask & (st == 0)] = PARKED
 
     def _world_index(self, worlds) -> torch.Tensor:
         B = self.num_worlds
