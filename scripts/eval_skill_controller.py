@@ -107,6 +107,7 @@ def main(cfg: DictConfig) -> None:
         "trials_wall_s": result.wall_s,
         "skill_rate_hz": result.skill_rate_hz,
         "control_rate_hz": result.control_rate_hz,
+        **result.extra,
         "failures": summary["failures"],
         "time_quartiles_s": summary["time_quartiles_s"],
         "median_final_distance_mm": summary["median_final_distance_mm"],

@@ -20,6 +20,7 @@ times longer, ``D`` ``s`` times larger (motion ``s`` times slower), and the skil
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,6 +130,16 @@ class SkillWrenchFDCC:
         if T_B_O.shape != (B, 4, 4):
             raise ValueError(f"T_B_O must have shape ({B}, 4, 4), got {tuple(T_B_O.shape)}")
         self.plant, self.T_B_O = plant, T_B_O.to(**kw)
+        # In contact the force loop closes through the coupling: per cycle the command moves k T / D of the
+        # way to the force balance. Above ~1 (with a cycle of latency and the servo's lag) it overshoots and
+        # rings; measured: UR10 at 125 Hz with the toy skill's d_rot = 5 N m s (gain 3.2) over-stretches the
+        # coupling in most trials, the UR10e at 500 Hz (0.8) does not. time_scale raises D and lowers it.
+        c = plant.cell.coupling
+        self.loop_gain = plant.period * max(c.k_lin / d_lin, c.k_rot / d_rot)
+        if self.loop_gain > 1.0:
+            warnings.warn(f"force-loop gain k T / D = {self.loop_gain:.2f} > 1 at {plant.rate_hz:g} Hz with coupling "
+                          f"({c.k_lin:g} N/m, {c.k_rot:g} N m/rad) and damping ({d_lin:g}, {d_rot:g}): contact may ring "
+                          f"or over-stretch the coupling; raise time_scale to about {self.loop_gain:.1f}", stacklevel=2)
         # dt / tau <= 0.4 keeps the explicitly integrated damping well inside its stability bound of 2
         self.response_time = max(float(response_time), 2.5 * plant.period)
         tau = self.response_time

@@ -130,7 +130,8 @@ def run_trials(model: SkillModel, task: AssemblyTask, starts: torch.Tensor, cell
         cycles=int(max(r["cycles"] for r in res)),
         skill_rate_hz=ctl.skill_rate_hz,
         control_rate_hz=plant.rate_hz,
-        extra={"response_time_s": ctl.wrench.response_time, "tick_cycles": ctl.tick_cycles},
+        extra={"response_time_s": ctl.wrench.response_time, "tick_cycles": ctl.tick_cycles,
+               "force_loop_gain": ctl.wrench.loop_gain},
     )
 
 
