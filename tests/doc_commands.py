@@ -40,6 +40,8 @@ CANNOT_RUN = {
     r"^python scripts/replay\.py (?!--dataset)": "opens the Rerun viewer on a recording",
     r"submitit_slurm": "needs a Slurm cluster with GPUs",
     r"^python -m warp_assembly\.assets\.make_meshes": "rewrites the shipped STL files inside the package",
+    r"^python scripts/export_skill\.py": "rewrites a shipped skill in skill_controller/assets (each sidecar JSON "
+                                          "records the exact command that wrote it)",
 }
 
 
@@ -129,6 +131,8 @@ HYDRA_SMOKE = {
     "record_demos.py": {"num_demos": "1", "num_worlds": "4", "num_operators": "1", "max_duration_s": "20"},
     "train_skill.py": TRAIN_SMOKE,
     "eval_skill.py": EVAL_SMOKE,
+    "eval_skill_controller.py": {"trials": "2", "batch": "2", "time_limit": "0.1", "record_worlds": "1",
+                                 "progress": "false", "threads": "1"},
     "analyze_dataset.py": {},
     "fit_contact_params.py": {"fit.iterations": "2", "case.frames": "10"},
     **{f"exp_{n}.py": {"smoke": "true"} for n in ("fig5_15_waypoints", "fig5_16_tracking", "fig5_17_singularity",
@@ -141,6 +145,7 @@ ARGPARSE_SMOKE = {
     "bench_fdcc_control.py": {"--repeats": ["1"]},
     "bench_train.py": {"--repeats": ["1"], "--plateau-iterations": ["40"], "--budget": ["3000"], "--memory": ["5"],
                       "--batch-size": ["16"]},
+    "bench_skill_controller.py": {"--arms": ["4"], "--cycles": ["5"], "--repeats": ["1"], "--loop-arms": ["1"]},
     "fuzz_sim.py": {"--worlds": ["16"], "--frames": ["3"], "--tasks": ["peg_in_hole"], "--rounds": ["1"]},
     "plot_sweep.py": {"--limit": ["0.3"]},  # the smoke sweep's longest time limit
     "replay.py": {},
