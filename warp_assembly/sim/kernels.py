@@ -11,7 +11,7 @@ from __future__ import annotations
 import warp as wp
 
 from warp_assembly.geometry.sdf import SDF_FAR, SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
-from warp_assembly.sim.convention import thesis_to_transform, transform_to_thesis, vec7
+from warp_assembly.sim.convention import transform_from_row, transform_to_thesis, twist_from_row
 from warp_assembly.sim.contact import add_point_contact, base_system, integrate_pose, solve_blocks
 from warp_assembly.sim.coupling import CouplingParams, add_coupling, coupling_wrench, rotation_error
 
@@ -302,10 +302,8 @@ def import_state_kernel(
     tid = wp.tid()
     if mask[tid] == 0:
         return
-    body_q[tid] = thesis_to_transform(vec7(x[tid, 0], x[tid, 1], x[tid, 2], x[tid, 3], x[tid, 4], x[tid, 5], x[tid, 6]))
-    body_qd[tid] = wp.spatial_vector(
-        x_dot[tid, 0], x_dot[tid, 1], x_dot[tid, 2], x_dot[tid, 3], x_dot[tid, 4], x_dot[tid, 5]
-    )
+    body_q[tid] = transform_from_row(x, tid)
+    body_qd[tid] = twist_from_row(x_dot, tid)
     status[tid] = STATUS_OK
 
 
@@ -331,7 +329,5 @@ def import_target_kernel(
         if status[tid] == STATUS_OK:
             status[tid] = STATUS_NONFINITE_INPUT
         return
-    target_q[tid] = thesis_to_transform(vec7(x[tid, 0], x[tid, 1], x[tid, 2], x[tid, 3], x[tid, 4], x[tid, 5], x[tid, 6]))
-    target_qd[tid] = wp.spatial_vector(
-        x_dot[tid, 0], x_dot[tid, 1], x_dot[tid, 2], x_dot[tid, 3], x_dot[tid, 4], x_dot[tid, 5]
-    )
+    target_q[tid] = transform_from_row(x, tid)
+    target_qd[tid] = twist_from_row(x_dot, tid)
