@@ -139,8 +139,7 @@ HYDRA_SMOKE = {
                                                    "fig5_18_sliding", "fig5_19_compliance", "stability_map")},
 }
 ARGPARSE_SMOKE = {
-    "bench_sim.py": {"--worlds": ["8"], "--frames": ["2"], "--repeats": ["1"], "--tasks": ["peg_in_hole"],
-                     "--newton-frames": ["2"]},
+    "bench_sim.py": {"--worlds": ["8"], "--frames": ["2"], "--warm": ["2"], "--repeats": ["1"]},
     "bench_fdcc.py": {"--repeats": ["1"], "--pin-configs": ["20"]},
     "bench_fdcc_control.py": {"--repeats": ["1"]},
     "bench_train.py": {"--repeats": ["1"], "--plateau-iterations": ["40"], "--budget": ["3000"], "--memory": ["5"],

@@ -110,7 +110,8 @@ def tool_contact_kernel(
             wt = w - vn * n
             mu = mu_kinetic + (mu_static - mu_kinetic) * wp.exp(-wp.length(wt) / stribeck_velocity)
             # ramp_depth = depth: full damping as soon as the point touches (no ramp for a flat face)
-            K = contact_stiffness(depth, n, w, 0.0, k, damping, depth, mu, stick_damping, slip_velocity)
+            # the tool's velocity is prescribed (h = 0), so its contact-free velocity is w itself
+            K = contact_stiffness(depth, n, w, w, 0.0, k, damping, depth, mu, stick_damping, slip_velocity)
             lam = wp.max(k * depth - damping * vn, 0.0)
             f = lam * n - K * wt
             f_sum = f_sum + f
