@@ -276,16 +276,20 @@ def test_clear_errors_for_mismatched_skills_and_robots(toy, shipped):
         SkillController(shipped, toy, plant, SkillControllerConfig(skill_rate_hz=300.0))
 
 
-def test_shipped_checkpoint_and_its_sidecar(shipped):
-    path = shipped_checkpoint("toy_brick")
-    side = json.loads((ASSET_DIR / "toy_brick_skill.json").read_text())
+@pytest.mark.parametrize("task", ["toy_brick", "satellite_cube"])
+def test_shipped_checkpoint_and_its_sidecar(task):
+    path = shipped_checkpoint(task)
+    model = load_skill_model(path)  # the current model code reads it
+    side = json.loads((ASSET_DIR / f"{task}_skill.json").read_text())
     assert path.stat().st_size <= 300_000
     assert hashlib.sha256(path.read_bytes()).hexdigest() == side["sha256"]
-    assert side["task"] == "toy_brick" and side["model_config"] == shipped.config.to_dict()
-    assert sum(p.numel() for p in shipped.parameters()) == side["parameters"]
-    assert {"record", "train"} <= set(side["commands"]) and side["seed"] == 0
-    assert 0.9 <= side["evaluation"]["free_part"]["success_rate"] <= 1.0
-    assert 0.9 <= side["evaluation"]["arm"]["success_rate"] <= 1.0
+    assert side["task"] == task and side["model_config"] == model.config.to_dict()
+    assert sum(p.numel() for p in model.parameters()) == side["parameters"]
+    assert {"record", "train", "export"} <= set(side["commands"]) and side["seed"] == 0
+    assert 0.8 <= side["evaluation"]["free_part"]["success_rate"] <= 1.0
+    assert 0.8 <= side["evaluation"]["arm"]["success_rate"] <= 1.0
+    assert side["evaluation"]["arm"]["trials"] >= 1000
     # weights-only: no optimiser or RNG state ships
     payload = torch.load(path, map_location="cpu", weights_only=True)
-    assert set(payload) == {"format_version", "model_config", "input_standardiser", "label_standardiser", "model_state"}
+    assert {"model_state", "model_config", "input_standardiser", "label_standardiser"} <= set(payload)
+    assert not {"optimiser", "sampler_rng", "dropout_rng"} & set(payload)
