@@ -99,7 +99,6 @@ def run_trials(model: SkillModel, task: AssemblyTask, starts: torch.Tensor, cell
         raise ValueError(f"starts must have shape (n, 7), got {tuple(starts.shape)}")
     n = len(starts)
     B = min(int(batch), n)
-    plant = None
     parts = []
     t0 = time.perf_counter()
     for b0 in range(0, n, B):
@@ -108,9 +107,9 @@ def run_trials(model: SkillModel, task: AssemblyTask, starts: torch.Tensor, cell
         if m < B:  # pad the last batch with copies; their results are dropped
             chunk = torch.cat([chunk, chunk[:1].expand(B - m, 7)])
         seed = int(config.seed) + b0 // B
-        cell_b = _with_sensor_seed(cell, seed)
-        plant = ArmHeldPlant(task, cell_b, B, device=device, threads=threads)
-        ctl = SkillController(model, task, plant, _with_seed(config, seed))
+        plant = ArmHeldPlant(task, replace(cell, sensor=replace(cell.sensor, seed=seed)), B, device=device,
+                             threads=threads)
+        ctl = SkillController(model, task, plant, replace(config, seed=seed))
         parts.append((_run_batch(plant, ctl, chunk, time_limit, record_worlds if b0 == 0 else 0, progress), m))
     wall = time.perf_counter() - t0
     res = [p for p, _ in parts]
@@ -133,14 +132,6 @@ def run_trials(model: SkillModel, task: AssemblyTask, starts: torch.Tensor, cell
         extra={"response_time_s": ctl.wrench.response_time, "tick_cycles": ctl.tick_cycles,
                "force_loop_gain": ctl.wrench.loop_gain},
     )
-
-
-def _with_seed(config: SkillControllerConfig, seed: int) -> SkillControllerConfig:
-    return replace(config, seed=seed)
-
-
-def _with_sensor_seed(cell: CellConfig, seed: int) -> CellConfig:
-    return replace(cell, sensor=replace(cell.sensor, seed=seed))
 
 
 def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, time_limit: float, record: int,
