@@ -36,6 +36,7 @@ CANNOT_RUN = {
     r"^bash scripts/setup_env\.sh": "installs packages; CI runs it as its first step",
     r"^TORCH_SPEC=": "installs packages (another torch build)",
     r"^python -m pytest": "the test suite itself",
+    r"^bash \.ci/run": "CI itself: installs, then runs the test suite",
     r"^python scripts/teleoperate\.py": "interactive: a SpaceMouse or key presses in a terminal, in real time",
     r"^python scripts/replay\.py (?!--dataset)": "opens the Rerun viewer on a recording",
     r"submitit_slurm": "needs a Slurm cluster with GPUs",
