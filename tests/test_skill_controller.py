@@ -112,7 +112,7 @@ def test_free_space_response_equals_the_free_part_simulator(toy):
     torch.testing.assert_close(s.x_dot, ref, rtol=0.01, atol=1e-6)
 
 
-def test_time_scale_slows_free_space_motion(toy):
+def test_time_scale_stretches_ticks_and_damping(toy):
     model = load_skill_model(shipped_checkpoint("toy_brick"))
     B = 1
     plant = ArmHeldPlant(toy, CellConfig(sensor=QUIET), B, threads=1)
