@@ -23,7 +23,8 @@ from warp_assembly.dataset import load_demos
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
-from warp_assembly.atomic_io import atomic_write_text  # noqa: E402
+
+from assembly_common.atomic_io import atomic_write_text  # noqa: E402
 
 MM = 1e3
 F_NAMES = ["f_x [N]", "f_y [N]", "f_z [N]", "t_x [N m]", "t_y [N m]", "t_z [N m]"]

@@ -28,10 +28,10 @@ from omegaconf import DictConfig, OmegaConf
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from assembly_common.atomic_io import atomic_write, atomic_write_text
 from skill_model import SkillPolicy
 from skill_model.checkpoint import load_skill_model
 from skill_model.evaluation import evaluate, fixed_start, heldout_starts, plot_boxplots
-from warp_assembly.atomic_io import atomic_write, atomic_write_text
 from warp_assembly.tasks.library import make_task
 from warp_assembly.viz.rerun_log import record_batch
 

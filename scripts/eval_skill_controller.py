@@ -29,6 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from assembly_common.atomic_io import atomic_write_text  # noqa: E402
 from scripts.eval_skill import rewrite_positional  # noqa: E402
 from skill_controller.config import cell_from_dict, controller_from_dict, shipped_checkpoint  # noqa: E402
 from skill_controller.report import plot_distance, plot_success_vs_offset, plot_traces, record_cells  # noqa: E402
@@ -36,7 +37,6 @@ from skill_controller.trials import run_trials  # noqa: E402
 from skill_model import SkillPolicy  # noqa: E402
 from skill_model.checkpoint import load_skill_model  # noqa: E402
 from skill_model.evaluation import evaluate, heldout_starts  # noqa: E402
-from warp_assembly.atomic_io import atomic_write_text  # noqa: E402
 from warp_assembly.tasks.library import make_task  # noqa: E402
 
 

@@ -22,9 +22,9 @@ from tqdm import tqdm
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from assembly_common.results import write_columns_csv, write_json  # noqa: E402
 from fdcc_batched import load_robot  # noqa: E402
 from fdcc_batched.control import FDCC, motion_tracking  # noqa: E402
-from fdcc_batched.control.results import write_csv, write_json  # noqa: E402
 
 
 def segment_deviation(path: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -74,7 +74,7 @@ def main(cfg: DictConfig) -> None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(out / "fig5_15.png", dpi=120)
-    write_csv(out / "paths.csv", cols)
+    write_columns_csv(out / "paths.csv", cols)
     write_json(out / "results.json", {"steps_per_corner": steps, "iterations": iters, **results})
     print(results)
 

@@ -21,9 +21,9 @@ from tqdm import tqdm
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from assembly_common.results import write_columns_csv, write_json  # noqa: E402
 from fdcc_batched import load_robot  # noqa: E402
 from fdcc_batched.control import FDCC, motion_tracking, pose_error  # noqa: E402
-from fdcc_batched.control.results import write_csv, write_json  # noqa: E402
 
 
 def square_target(start: np.ndarray, side: float, speed: float, t: np.ndarray) -> np.ndarray:
@@ -83,7 +83,7 @@ def main(cfg: DictConfig) -> None:
     a2.set(ylabel="rotation error [rad]", xlabel="t [s]")
     fig.tight_layout()
     fig.savefig(out / "fig5_16.png", dpi=120)
-    write_csv(out / "tracking.csv", cols)
+    write_columns_csv(out / "tracking.csv", cols)
     write_json(out / "results.json", results)
     print(results)
 

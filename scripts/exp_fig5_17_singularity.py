@@ -20,9 +20,9 @@ from omegaconf import DictConfig
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from assembly_common.results import write_columns_csv, write_json  # noqa: E402
 from fdcc_batched import load_robot  # noqa: E402
 from fdcc_batched.control import FDCC, free_force_control  # noqa: E402
-from fdcc_batched.control.results import write_csv, write_json  # noqa: E402
 from fdcc_batched.plant import PlantConfig, SimulatedArm, trapezoid  # noqa: E402
 from fdcc_batched.plant.loop import run_closed_loop  # noqa: E402
 
@@ -70,7 +70,7 @@ def main(cfg: DictConfig) -> None:
     axes[-1].set(xlabel="t [s]")
     fig.tight_layout()
     fig.savefig(out / "fig5_17.png", dpi=120)
-    write_csv(out / "joints.csv", cols)
+    write_columns_csv(out / "joints.csv", cols)
     write_json(out / "results.json", results)
     print(results)
 

@@ -20,9 +20,10 @@ from omegaconf import DictConfig
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from assembly_common.pose import pose_from_matrix  # noqa: E402
+from assembly_common.results import write_columns_csv, write_json  # noqa: E402
 from fdcc_batched import load_robot  # noqa: E402
-from fdcc_batched.control import FDCC, compliance_control, pose_from_matrix  # noqa: E402
-from fdcc_batched.control.results import write_csv, write_json  # noqa: E402
+from fdcc_batched.control import FDCC, compliance_control  # noqa: E402
 from fdcc_batched.plant import PlantConfig, ServoConfig, SimulatedArm, SurfaceConfig  # noqa: E402
 from fdcc_batched.plant.loop import run_closed_loop  # noqa: E402
 
@@ -75,7 +76,7 @@ def main(cfg: DictConfig) -> None:
             "slide_distance_m": float(x[0, 0] - x[-1, 0]), "peak_slide_speed_m_s": float(np.abs(v).max()),
             "in_contact_fraction_after_first_contact": float(contact[np.argmax(contact):].mean()),
         })
-    write_csv(out / "forces.csv", {"t": t, "fx": f[:, 0], "fy": f[:, 1], "fz": f[:, 2], "x": x[:, 0], "z": x[:, 2],
+    write_columns_csv(out / "forces.csv", {"t": t, "fx": f[:, 0], "fy": f[:, 1], "fz": f[:, 2], "x": x[:, 0], "z": x[:, 2],
                                    "gap": log["gap"][:, 0].numpy()})
     fig, (a0, a1) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for i, n in enumerate("xyz"):

@@ -19,9 +19,9 @@ from omegaconf import DictConfig
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from assembly_common.results import write_columns_csv, write_json  # noqa: E402
 from fdcc_batched import load_robot  # noqa: E402
 from fdcc_batched.control import FDCC, compliance_control  # noqa: E402
-from fdcc_batched.control.results import write_csv, write_json  # noqa: E402
 from fdcc_batched.plant import PlantConfig, ServoConfig, SimulatedArm, trapezoid  # noqa: E402
 from fdcc_batched.plant.loop import run_closed_loop  # noqa: E402
 
@@ -57,7 +57,7 @@ def main(cfg: DictConfig) -> None:
                                   "displacement_m": float(dx[hold, axis].mean()),
                                   "expected_F_over_K_m": float(spec.force[axis] / c.K[axis]),
                                   "displacement_std_m": float(dx[hold, axis].std())})
-    write_csv(out / "compliance.csv", {"t": t, **{f"f{n}": f[:, i] for i, n in enumerate("xyz")},
+    write_columns_csv(out / "compliance.csv", {"t": t, **{f"f{n}": f[:, i] for i, n in enumerate("xyz")},
                                        **{f"d{n}": dx[:, i] for i, n in enumerate("xyz")}})
     fig, (a0, a1) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for i, n in enumerate("xyz"):

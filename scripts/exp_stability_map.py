@@ -33,14 +33,16 @@ from tqdm import tqdm
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from assembly_common.pose import pose_from_matrix  # noqa: E402
+from assembly_common.results import write_columns_csv, write_json  # noqa: E402
 from fdcc_batched import load_robot  # noqa: E402
-from fdcc_batched.control import FDCC, free_force_control, pose_from_matrix  # noqa: E402
+from fdcc_batched.control import FDCC, free_force_control  # noqa: E402
 from fdcc_batched.control.chain import ChainModel  # noqa: E402
-from fdcc_batched.control.results import write_csv, write_json  # noqa: E402
 from fdcc_batched.plant import PlantConfig, ServoConfig, SimulatedArm, SurfaceConfig  # noqa: E402
 from fdcc_batched.plant.loop import run_closed_loop  # noqa: E402
 from fdcc_batched.plant.stability import CLASSES, classify, largest_stable, theory_gain_limit  # noqa: E402
 from fdcc_batched.virtual_model import VirtualModel  # noqa: E402
+
 
 @hydra.main(config_path="../configs", config_name="control/stability_map", version_base=None)
 def main(cfg: DictConfig) -> None:
@@ -99,8 +101,8 @@ def main(cfg: DictConfig) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "stability_map.png", dpi=120)
-    write_csv(out / "stability.csv", cols)
-    write_csv(out / "classes.csv", class_cols)
+    write_columns_csv(out / "stability.csv", cols)
+    write_columns_csv(out / "classes.csv", class_cols)
     write_json(out / "results.json", results)
     print({k: (v["class_counts"], round(v["median_ratio_to_theory"], 3)) for k, v in results.items() if k.endswith("Hz")})
 

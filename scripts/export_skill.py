@@ -17,8 +17,8 @@ import shlex
 import sys
 from pathlib import Path
 
+from assembly_common.atomic_io import atomic_write_text
 from skill_model.checkpoint import load_skill_model, model_payload, save_checkpoint
-from warp_assembly.atomic_io import atomic_write_text
 
 EVAL_KEYS = ("trials", "rollouts", "success_rate", "median_time_s", "free_part_success_rate", "time_limit_s",
              "limits", "robot", "skill_rate_hz", "control_rate_hz", "wall_s", "arm_cycles_per_s", "controller",

@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from warp_assembly.atomic_io import atomic_write  # noqa: E402
+from assembly_common.atomic_io import atomic_write  # noqa: E402
 from warp_assembly.sim.differentiable import DiffSim  # noqa: E402
 from warp_assembly.sim.fit_contact import fit_contact_parameter, record_reference, sliding_case  # noqa: E402
 from warp_assembly.tasks.library import make_task  # noqa: E402

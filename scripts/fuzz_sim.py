@@ -22,7 +22,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from warp_assembly.atomic_io import atomic_write, atomic_write_text  # noqa: E402
+from assembly_common.atomic_io import atomic_write, atomic_write_text  # noqa: E402
 from warp_assembly.fuzz import FuzzFailure, fuzz_task, task_from_config  # noqa: E402
 
 TASKS = ["peg_in_hole", "toy_brick", "satellite_cube", "mesh_pair"]

@@ -24,7 +24,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from warp_assembly.atomic_io import atomic_write, atomic_write_text
+from assembly_common.atomic_io import atomic_write, atomic_write_text
 
 IGNORED_OVERRIDES = ("dataset", "hydra.")
 

@@ -18,10 +18,10 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
+from assembly_common.atomic_io import atomic_write_text  # noqa: E402
 from warp_assembly.dataset import load_demos, make_env_args, write_demos
 from warp_assembly.demonstrators import DemonstratorConfig, OperatorFamily, RecordConfig, record_demos
 from warp_assembly.tasks.library import make_task
-from warp_assembly.atomic_io import atomic_write_text  # noqa: E402
 
 
 @hydra.main(config_path="../configs", config_name="record_demos", version_base=None)

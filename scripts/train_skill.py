@@ -16,9 +16,17 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from skill_model import ModelConfig, TrainConfig, budget_for_k, count_parameters, time_to_plateau, train, units_for_budget
+from assembly_common.atomic_io import atomic_write_text
+from skill_model import (
+    ModelConfig,
+    TrainConfig,
+    budget_for_k,
+    count_parameters,
+    time_to_plateau,
+    train,
+    units_for_budget,
+)
 from skill_model.features import n_inputs, parse_features
-from warp_assembly.atomic_io import atomic_write_text
 from warp_assembly.dataset import DemoDataset, load_demos
 
 

@@ -26,12 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from assembly_common.batch import clip_norm
+from assembly_common.pose import matrix_from_pose, quat_from_rotvec
 from fdcc_batched.control.config import free_force_control
 from fdcc_batched.control.controller import FDCC, ControllerState
-from fdcc_batched.control.pose import matrix_from_pose
 from skill_model.model import SkillModel
 from skill_model.policy import MODES, SkillPolicy
-from warp_assembly.sim.pose import quat_from_rotvec
 from warp_assembly.tasks.base import AssemblyTask
 
 from .frames import part_pose, part_twist, skill_wrench_to_base
@@ -236,8 +236,8 @@ class SkillController:
             pred = self.policy.act(x.float(), x_dot.float(), torch.nan_to_num(f_prev))
             f_h = pred * self._intensity
             if self.config.clip_wrench:
-                f_h = torch.cat([_clip_norm(f_h[:, :3], self.task.force_limit),
-                                 _clip_norm(f_h[:, 3:], self.task.torque_limit)], dim=1)
+                f_h = torch.cat([clip_norm(f_h[:, :3], self.task.force_limit),
+                                 clip_norm(f_h[:, 3:], self.task.torque_limit)], dim=1)
             self.f_h = f_h
         self.cycle += 1
         return self.wrench.step(m, self.f_h)
@@ -246,8 +246,3 @@ class SkillController:
     def status(self) -> torch.Tensor:
         """``(B,)`` int8 FDCC status of the last cycle (:class:`~fdcc_batched.control.validate.Status`)."""
         return self.wrench.status
-
-
-def _clip_norm(v: torch.Tensor, limit: float) -> torch.Tensor:
-    n = v.norm(dim=1, keepdim=True)
-    return v * torch.clamp(limit / n.clamp_min(1e-12), max=1.0)

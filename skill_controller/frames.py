@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import torch
 
-from fdcc_batched.control.pose import pose_from_matrix
+from assembly_common.pose import pose_from_matrix
 
 
 def invert(T: torch.Tensor) -> torch.Tensor:

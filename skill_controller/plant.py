@@ -18,18 +18,17 @@ import numpy as np
 import torch
 import warp as wp
 
+from assembly_common.pose import matrix_from_pose, pose_from_matrix, quat_from_rotvec
 from fdcc_batched.control.chain import ChainModel
 from fdcc_batched.control.config import motion_tracking
 from fdcc_batched.control.controller import FDCC
 from fdcc_batched.control.frames import wrench_to_sensor
-from fdcc_batched.control.pose import matrix_from_pose, pose_from_matrix
 from fdcc_batched.plant.arm import CONTROL_RATES_HZ
 from fdcc_batched.plant.servo import ServoConfig, ServoState, servo_init, servo_step
 from fdcc_batched.robot import Robot, load_robot
 from fdcc_batched.virtual_model import VirtualModel
 from warp_assembly.sim import AssemblySim
 from warp_assembly.sim.coupling import CouplingConfig
-from warp_assembly.sim.pose import quat_from_rotvec
 from warp_assembly.tasks.base import AssemblyTask
 
 from .frames import invert

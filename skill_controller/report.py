@@ -9,12 +9,11 @@ import numpy as np
 import rerun as rr
 import torch
 
-from warp_assembly.atomic_io import atomic_write
-from warp_assembly.sim.pose import quat_angle, quat_mul
+from assembly_common.plotting import pyplot, save_figure
+from assembly_common.pose import quat_angle, quat_mul
+from fdcc_batched.robot import load_robot
 from warp_assembly.tasks.base import AssemblyTask
 from warp_assembly.viz.rerun_log import ACTIVE_COLOR, PASSIVE_COLOR, world_offsets
-
-from fdcc_batched.robot import load_robot
 
 from .plant import CellConfig, transform
 from .trials import TrialResult
@@ -23,28 +22,9 @@ ARM_COLOR = (90, 140, 200, 255)
 WRENCH_COLOR = (220, 40, 40, 255)
 
 
-def _save(fig, path: str) -> str:
-    import matplotlib.pyplot as plt
-
-    try:
-        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    finally:
-        plt.close(fig)
-    return path
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_traces(result: TrialResult, path: str, worlds: int = 3) -> str:
     """Fig. 5.22 / 5.24 bottom: commanded skill wrench and the part's goal-relative pose over time."""
-    plt = _plt()
+    plt = pyplot()
     tr = result.trace
     W = min(worlds, tr["x"].shape[1]) if tr["x"].size else 0
     fig, axes = plt.subplots(4, max(W, 1), figsize=(4.2 * max(W, 1), 8), sharex=True, squeeze=False)
@@ -69,13 +49,13 @@ def plot_traces(result: TrialResult, path: str, worlds: int = 3) -> str:
         status = f"success at {end:.1f} s" if math.isfinite(result.time_to_success[w]) else (result.failure[w] or "timeout")
         axes[0, w].set_title(f"trial {w}: {status}", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return str(save_figure(fig, path, dpi=110, tight=False))
 
 
 def plot_distance(result: TrialResult, path: str, free_curve: np.ndarray | None = None,
                   free_dt: float = 0.01) -> str:
     """Goal distance of every trial over time (arm: colour; free part on the same starts: grey)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.8))
     t = np.arange(1, result.distance_curve.shape[0] + 1) * 0.01
     if free_curve is not None:
@@ -90,12 +70,12 @@ def plot_distance(result: TrialResult, path: str, free_curve: np.ndarray | None 
     ax.set_title(f"{result.trials} arm trials: {100 * ok:.1f} % within {result.time_limit:g} s"
                  + (" (grey: free part)" if free_curve is not None else ""), fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return str(save_figure(fig, path, dpi=110, tight=False))
 
 
 def plot_success_vs_offset(result: TrialResult, nominal: np.ndarray, path: str, bins: int = 5) -> dict:
     """Success rate against the start's offset from the ``nominal`` (7,) start: position and angle bins."""
-    plt = _plt()
+    plt = pyplot()
     s = result.starts
     dp = np.linalg.norm(s[:, :3] - nominal[:3], axis=1)
     conj = torch.as_tensor(nominal[3:] * np.array([1.0, -1.0, -1.0, -1.0]), dtype=torch.float64)
@@ -118,7 +98,7 @@ def plot_success_vs_offset(result: TrialResult, nominal: np.ndarray, path: str, 
         ax.set_ylim(0, 105)
         table[name] = {"bin_centers": centers, "success_rate": rates, "count": counts, "unit": unit}
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path, dpi=110, tight=False)
     return table
 
 

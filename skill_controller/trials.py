@@ -17,9 +17,9 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from assembly_common.pose import quat_angle
 from fdcc_batched.control.validate import Status
 from skill_model.model import SkillModel
-from warp_assembly.sim.pose import quat_angle
 from warp_assembly.sim.simulator import PARKED, STATUS_NAMES
 from warp_assembly.tasks.base import AssemblyTask
 

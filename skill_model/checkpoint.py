@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from warp_assembly.atomic_io import atomic_write
+from assembly_common.atomic_io import atomic_write
 from skill_model.model import ModelConfig, SkillModel
 from skill_model.standardise import Standardiser
 

@@ -8,7 +8,8 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from warp_assembly.atomic_io import atomic_write, atomic_write_text
+from assembly_common.atomic_io import atomic_write_text
+from assembly_common.plotting import pyplot, save_figure
 
 COLUMNS = ("iteration", "train_loss", "eval_loss", "eval_mse", "wall_s")
 
@@ -32,10 +33,7 @@ def plot_curves(
     curves: Mapping[str, Sequence[Mapping[str, float]]], path: str | os.PathLike, ylabel: str = "held-out NLL"
 ) -> Path:
     """Held-out loss over iterations, one line per named curve (as Fig. 5.4–5.7 top), saved as PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, rows in curves.items():
@@ -45,10 +43,7 @@ def plot_curves(
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
-    finally:
-        plt.close(fig)
+    return save_figure(fig, path, dpi=120, tight=False)
 
 
 def plateau_index(values: Sequence[float], fraction: float = 0.95) -> int:

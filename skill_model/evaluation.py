@@ -20,7 +20,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from warp_assembly.atomic_io import atomic_write
+from assembly_common.batch import clip_norm
+from assembly_common.plotting import pyplot, save_figure
 from warp_assembly.sim import AssemblySim
 from warp_assembly.sim.simulator import STATUS_NAMES
 from warp_assembly.tasks.base import AssemblyTask
@@ -198,7 +199,7 @@ def evaluate(
             done = done_frame >= 0
             f_h = torch.where(done[:, None], 0.0, f_h)
             if clip_wrench:
-                f_h = torch.cat([_clip_norm(f_h[:, :3], task.force_limit), _clip_norm(f_h[:, 3:], task.torque_limit)], 1)
+                f_h = torch.cat([clip_norm(f_h[:, :3], task.force_limit), clip_norm(f_h[:, 3:], task.torque_limit)], 1)
             state = sim.step(f_h)
             d = state.x[:, :3].norm(dim=1)
             ok = sim.success() & ~done
@@ -239,29 +240,19 @@ def evaluate(
                       frame_dt=frame_dt, wall_s=time.perf_counter() - t0, limits=limits)
 
 
-def _clip_norm(v: torch.Tensor, limit: float) -> torch.Tensor:
-    """(B, 3) rows scaled down to norm ``limit`` where longer."""
-    return v * (limit / v.norm(dim=1, keepdim=True).clamp_min(limit))
-
 
 def plot_boxplots(results: dict[str, EvalResult], limit_s: float, path: str, title: str = "") -> str:
     """Boxplots of the final goal distance (mm) per labelled result, success rate on top (Fig. 5.4-5.7 bottom).
 
     Written atomically to ``path`` (PNG). Returns the path.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(results) + 2), 4))
     draw_boxplots(ax, results, limit_s)
     ax.set_title(title or f"goal distance after {limit_s:g} s")
     fig.tight_layout()
-    try:
-        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=120, tight=False)
     return path
 
 

@@ -5,7 +5,7 @@ import stat
 
 import pytest
 
-from warp_assembly.atomic_io import atomic_write, atomic_write_text
+from assembly_common.atomic_io import atomic_write, atomic_write_text
 
 
 def test_atomic_write_replaces_whole_file_with_plain_permissions(tmp_path):

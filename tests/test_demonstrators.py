@@ -11,13 +11,19 @@ import numpy as np
 import pytest
 import torch
 
+from assembly_common.pose import quat_from_rotvec, quat_to_rotvec
 from warp_assembly.dataset import load_demos
 from warp_assembly.demonstrators import (
-    MODES, STRATEGIES, HumanLikeDemonstrator, OperatorFamily, RecordConfig, plan_for_task, quat_to_rotvec,
-    record_demos, sample_operators,
+    MODES,
+    STRATEGIES,
+    HumanLikeDemonstrator,
+    OperatorFamily,
+    RecordConfig,
+    plan_for_task,
+    record_demos,
+    sample_operators,
 )
 from warp_assembly.sim import AssemblySim
-from warp_assembly.sim.pose import quat_from_rotvec
 from warp_assembly.tasks.library import make_task
 from warp_assembly.teach.device import TeachDeviceModel
 

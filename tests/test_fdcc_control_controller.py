@@ -5,8 +5,9 @@ import math
 import pytest
 import torch
 
+from assembly_common.pose import quat_to_rotvec
 from fdcc_batched import load_robot
-from fdcc_batched.control import FDCC, ControllerConfig, Status, motion_tracking, pose_error, quaternion_log
+from fdcc_batched.control import FDCC, ControllerConfig, Status, motion_tracking, pose_error
 from fdcc_batched.control.frames import wrench_to_base, wrench_to_sensor
 from fdcc_batched.control.solve import spd_solve
 from fdcc_batched.mappings import make_mapping
@@ -140,7 +141,7 @@ def test_axis_angle_and_wrench_frames():
     r = torch.tensor([[0.3, -0.2, 0.5], [0.0, 0.0, 1e-12]], dtype=F64)
     angle = r.norm(dim=-1, keepdim=True)
     quat = torch.cat([torch.cos(angle / 2), torch.sin(angle / 2) * r / angle], dim=-1)
-    torch.testing.assert_close(quaternion_log(quat), r, rtol=1e-12, atol=1e-15)
+    torch.testing.assert_close(quat_to_rotvec(quat), r, rtol=1e-12, atol=1e-15)
     g = torch.Generator().manual_seed(0)
     robot = load_robot("ur10")
     q = robot.sample_configurations(4, g)

@@ -11,8 +11,8 @@ import trimesh
 import warp as wp
 from omegaconf import OmegaConf
 
+from assembly_common.pose import quat_from_rotvec
 from warp_assembly.sim import AssemblySim
-from warp_assembly.sim.pose import quat_from_rotvec, rotate_np
 from warp_assembly.tasks.library import make_task
 
 # deepest penetration allowed: a few times one sample carrying the whole push, F / k_p (the stiffness bound)

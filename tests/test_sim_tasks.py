@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
+from assembly_common.pose import quat_from_rotvec
 from warp_assembly.sim import AssemblySim
-from warp_assembly.sim.pose import quat_from_rotvec
 from warp_assembly.tasks.library import make_task
 
 ASSETS = os.path.join(os.path.dirname(__file__), "..", "warp_assembly", "assets")

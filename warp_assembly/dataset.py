@@ -39,7 +39,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from warp_assembly.atomic_io import atomic_write
+from assembly_common.atomic_io import atomic_write
 
 OBS_DIMS = {"x": 7, "x_dot": 6, "f_h": 6}
 QUALITY_MASKS = ("q0_q1", "q1_q2", "q2_q3", "q3_inf")

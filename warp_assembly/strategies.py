@@ -10,7 +10,7 @@ import math
 
 import torch
 
-from warp_assembly.sim.pose import quat_rotate
+from assembly_common.pose import quat_rotate
 
 
 def push_wrench(x: torch.Tensor, force: float, axis: tuple | None = None, aim_stiffness: float = 0.0,

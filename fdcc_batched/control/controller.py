@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import torch
 
+from assembly_common.pose import pose_from_matrix
+
 from ..mappings import make_mapping
 from ..robot import Robot
 from ..virtual_model import VirtualModel
@@ -21,7 +23,7 @@ from .chain import ChainModel
 from .config import ControllerConfig
 from .frames import controlled_frame, wrench_to_base
 from .fused_cycle import FusedCycle, fused_available
-from .pose import pose_error, pose_from_matrix
+from .pose import pose_error
 from .solve import spd_solve
 from .validate import Status, check_shapes, input_status
 

@@ -10,10 +10,12 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from assembly_common.plotting import pyplot, save_figure
+from assembly_common.results import write_csv, write_json
+
 from ..mappings import DampedLeastSquares, ForwardDynamics
 from ..robot import load_robot
 from .common import JacobianInertiaCache, extreme_singular_values
-from .io import save_figure, write_csv, write_json
 
 
 @dataclass
@@ -93,10 +95,7 @@ def run(cfg: ConditioningConfig, out_dir: Path) -> dict:
 
 def plot_conditioning(cfg: ConditioningConfig, curves: dict, path: Path) -> Path:
     """Median kappa vs gamma (FD, left) and vs alpha (DLS, right; decreasing damping to the right)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, (ax_fd, ax_dls) = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for name, (fd, dls) in curves.items():

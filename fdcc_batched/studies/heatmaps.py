@@ -9,10 +9,12 @@ from pathlib import Path
 
 import torch
 
+from assembly_common.plotting import pyplot, save_figure
+from assembly_common.results import write_csv, write_json
+
 from ..mappings import mapping_label
 from ..robot import load_robot
 from .common import AXIS_LABELS, JacobianInertiaCache, build_mappings
-from .io import save_figure, write_csv, write_json
 
 
 def _default_mappings() -> list[dict]:
@@ -62,10 +64,7 @@ def _rxry_mask() -> torch.Tensor:
 
 def plot_heatmaps(robot_name: str, stats: dict, path: Path) -> Path:
     """Two rows (mean, std) of 6×6 heat maps, one column per mapping, shared colour scale per row."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     labels = list(stats)
     fig, axes = plt.subplots(2, len(labels), figsize=(2.3 * len(labels) + 1.0, 5.0), squeeze=False)

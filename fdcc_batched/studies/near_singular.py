@@ -11,13 +11,15 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from assembly_common.plotting import pyplot, save_figure
+from assembly_common.results import write_csv, write_json
+
 from ..fused import FusedFD
 from ..mappings import DampedLeastSquares, ForwardDynamics, JacobianInverse, JacobianTranspose
 from ..pso import PSOConfig, particle_swarm_minimize
 from ..robot import Robot, load_robot
 from ..virtual_model import VirtualModel
 from .common import JacobianInertiaCache, det_manipulability, extreme_singular_values
-from .io import save_figure, write_csv, write_json
 
 
 @dataclass
@@ -116,10 +118,7 @@ def run(cfg: NearSingularConfig, out_dir: Path) -> dict:
 
 def plot_all(cfg: NearSingularConfig, curves: dict, out_dir: Path) -> list[Path]:
     """Fig. 5.12 (relative manipulability), Fig. 5.13 (relative instability) and the trade-off of both."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     paths = []
     for idx, (fname, ylabel, title) in enumerate([

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import torch
 
+from assembly_common.plotting import pyplot, save_figure
+from assembly_common.results import write_csv, write_json
+
 from ..mappings import mapping_label
 from ..robot import Robot, load_robot
 from .common import JacobianInertiaCache, build_mappings, det_manipulability, extreme_singular_values
-from .io import save_figure, write_csv, write_json
 
 
 def _default_endpoints() -> dict:
@@ -106,10 +108,7 @@ def run(cfg: SingularPathConfig, out_dir: Path) -> dict:
 
 def plot_curves(robot_name: str, s: torch.Tensor, curves: dict, path: Path) -> Path:
     """sigma_min (top) and sigma_max (bottom) against the path parameter, singular ends dashed."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
     tiny = torch.finfo(s.dtype).tiny

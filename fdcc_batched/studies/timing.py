@@ -10,11 +10,13 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from assembly_common.plotting import pyplot, save_figure
+from assembly_common.results import write_csv, write_json
+
 from ..fused import FusedFD
 from ..mappings import mapping_label
 from ..robot import load_robot
 from .common import build_mappings
-from .io import save_figure, write_csv, write_json
 
 
 def _default_mappings() -> list[dict]:
@@ -105,10 +107,7 @@ def _params(mapping) -> dict:
 
 def plot_timing(robot_name: str, batch: int, samples: dict, path: Path) -> Path:
     """Horizontal boxplots of µs per configuration, batch 1 (left) and batched (right)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     labels = list(samples)
     fig, axes = plt.subplots(1, 2, figsize=(11, 0.55 * len(labels) + 1.6), sharey=True)

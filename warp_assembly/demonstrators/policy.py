@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import torch
 
+from assembly_common.batch import clip_norm
+from assembly_common.pose import quat_to_rotvec
 from warp_assembly.demonstrators.operators import STRATEGIES, Operators
 from warp_assembly.demonstrators.plans import IntentPlan
 from warp_assembly.teach.device import TeachDeviceModel
@@ -30,21 +32,6 @@ from warp_assembly.teach.device import TeachDeviceModel
 PUSH = 0
 MODES = ("push", *STRATEGIES)
 _WIGGLE, _TILT, _BACKOFF, _PAUSE, _PRESS = (MODES.index(s) for s in STRATEGIES)
-
-
-def quat_to_rotvec(q: torch.Tensor) -> torch.Tensor:
-    """(..., 4) unit quaternions [qw, qx, qy, qz] -> (..., 3) rotation vectors [rad] (shortest rotation)."""
-    w = q[..., :1]
-    v = q[..., 1:] * torch.where(w < 0, -1.0, 1.0)
-    n = v.norm(dim=-1, keepdim=True)
-    angle = 2.0 * torch.atan2(n, w.abs())
-    return v * torch.where(n > 1e-9, angle / n.clamp_min(1e-9), 2.0)
-
-
-def _clamp_norm(v: torch.Tensor, limit: torch.Tensor) -> torch.Tensor:
-    """Scale rows of ``v`` (B, k) down to norm ``limit`` (B,)."""
-    n = v.norm(dim=1).clamp_min(1e-12)
-    return v * (limit / n).clamp(max=1.0)[:, None]
 
 
 @dataclass
@@ -193,8 +180,8 @@ class HumanLikeDemonstrator:
         k_rot = (plan.feel_rot / op.rot_response_time)[:, None]
         f_level = op.force_level * self.bound[0] * self.force_scale
         t_level = op.torque_level * self.bound[3] * self.force_scale
-        f = _clamp_norm(k_lin * stiff[:, :3] * e_p, f_level)
-        tau = _clamp_norm(k_rot * stiff[:, 3:] * e_r, t_level)
+        f = clip_norm(k_lin * stiff[:, :3] * e_p, f_level)
+        tau = clip_norm(k_rot * stiff[:, 3:] * e_r, t_level)
 
         wiggling = (self.mode == _WIGGLE)[:, None]
         arg = 2 * math.pi * op.wiggle_freq * self.t + self.phase

@@ -17,12 +17,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from assembly_common.pose import quat_angle
 from warp_assembly.dataset import Demo
 from warp_assembly.demonstrators.operators import OperatorFamily, sample_operators
 from warp_assembly.demonstrators.plans import IntentPlan, plan_for_task
 from warp_assembly.demonstrators.policy import MODES, DemonstratorConfig, HumanLikeDemonstrator
 from warp_assembly.sim import AssemblySim
-from warp_assembly.sim.pose import quat_angle
 from warp_assembly.tasks.base import AssemblyTask
 from warp_assembly.teach.device import TeachDeviceModel
 

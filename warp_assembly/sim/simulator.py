@@ -16,12 +16,18 @@ import numpy as np
 import torch
 import warp as wp
 
+from assembly_common.pose import quat_angle
 from warp_assembly.geometry.parts import Part, cluster_points
 from warp_assembly.sim.coupling import CouplingConfig, no_coupling
-from warp_assembly.sim.kernels import (Samples, StepParams, export_state_kernel, frame_kernel, import_state_kernel,
-                                       import_target_kernel)
+from warp_assembly.sim.kernels import (
+    Samples,
+    StepParams,
+    export_state_kernel,
+    frame_kernel,
+    import_state_kernel,
+    import_target_kernel,
+)
 from warp_assembly.sim.params import SimParams
-from warp_assembly.sim.pose import quat_angle
 
 if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run time would be circular
     from warp_assembly.tasks.base import AssemblyTask

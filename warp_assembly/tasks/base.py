@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from assembly_common.pose import quat_from_rotvec, quat_mul
 from warp_assembly.geometry.parts import Part
 from warp_assembly.sim.params import SimParams
-from warp_assembly.sim.pose import quat_from_rotvec, quat_mul
 
 
 @dataclass
@@ -88,7 +88,7 @@ class AssemblyTask:
 
     def start_is_free(self, poses: np.ndarray) -> np.ndarray:
         """(N,) bool: no active sample of the pose ``(N, 7)`` lies inside the passive part."""
-        from warp_assembly.sim.pose import rotate_np
+        from assembly_common.pose import rotate_np
 
         pts = np.concatenate([self.active.surface_points, self.active.edge_points])
         world = poses[:, None, :3] + rotate_np(poses[:, None, 3:7], pts[None])

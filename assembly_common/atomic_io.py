@@ -1,4 +1,4 @@
-"""Atomic file writes shared by every package: a temporary file in the target's folder, then ``os.replace``.
+"""Atomic file writes: a temporary file in the target's folder, then ``os.replace``.
 
 A reader (or a resumed run) never sees a half-written file, and a writer killed mid-way leaves the
 previous file untouched. The result gets the permissions a plain ``open(path, "w")`` would give

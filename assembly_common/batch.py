@@ -1,0 +1,14 @@
+"""Small batched tensor helpers shared by the demonstrators, the skill rollouts and the controllers."""
+
+from __future__ import annotations
+
+import torch
+
+
+def clip_norm(v: torch.Tensor, limit: float | torch.Tensor) -> torch.Tensor:
+    """Rows of ``v`` ``(B, k)`` scaled down to norm ``limit`` where longer (a float or ``(B,)``, v's units)."""
+    limit = torch.as_tensor(limit, dtype=v.dtype, device=v.device)
+    if limit.ndim == 1:
+        limit = limit[:, None]
+    n = v.norm(dim=1, keepdim=True).clamp_min(1e-12)
+    return v * (limit / n).clamp(max=1.0)
