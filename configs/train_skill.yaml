@@ -5,7 +5,7 @@ defaults:
   - _self_
   - skill: lstm_mdn
 
-dataset: ???           # HDF5 file written by warp_assembly.dataset.write_demos
+dataset: ???           # HDF5 file written by warp_assembly.demos.dataset.write_demos
 train_mask: train      # filter key of the training demos (q0_q1 ... q3_inf for section 5.1.6), or a union q0_q1+q1_q2;
                        # valid_mask's demos are always removed from it
 valid_mask: valid      # filter key of the held-out demos of the learning curve

@@ -3,7 +3,8 @@
     python scripts/analyze_dataset.py data/demos.hdf5 [mask=train] [max_distance=0.04]
 
 Writes into the Hydra run folder: xyz_traces.png, f_h_band.png, f_h_variance.png, histograms.png,
-features_over_time.png, durations.png, durations_by_order.png and results.json.
+features_over_time.png, durations.png, durations_by_order.png and results.json
+(:func:`warp_assembly.demos.plots.dataset_report`).
 """
 
 import json
@@ -12,133 +13,13 @@ import sys
 from pathlib import Path
 
 import hydra
-import matplotlib
-import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import to_absolute_path
 from omegaconf import DictConfig
 
-from warp_assembly import analysis
-from warp_assembly.dataset import load_demos
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
-
-from assembly_common.atomic_io import atomic_write_text  # noqa: E402
-
-MM = 1e3
-F_NAMES = ["f_x [N]", "f_y [N]", "f_z [N]", "t_x [N m]", "t_y [N m]", "t_z [N m]"]
-V_NAMES = ["x_dot [m/s]", "y_dot [m/s]", "z_dot [m/s]", "w_x [rad/s]", "w_y [rad/s]", "w_z [rad/s]"]
-
-
-def plot_xyz_traces(ds, n_max, path):
-    fig = plt.figure(figsize=(6, 5))
-    ax = fig.add_subplot(projection="3d")
-    for d in ds.demos[:n_max]:
-        ax.plot(*(d.x[:, :3] * MM).T, lw=0.6)
-    ax.scatter([0], [0], [0], c="k", marker="x", s=40)
-    ax.set(xlabel="x [mm]", ylabel="y [mm]", zlabel="z [mm]", title=f"xyz traces of {min(n_max, len(ds.demos))} demonstrations")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_band(stats, overlay, label, path):
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True)
-    c = stats.centers * MM
-    for j, ax in enumerate(axes.flat):
-        ax.fill_between(c, stats.min[:, j], stats.max[:, j], color="tab:blue", alpha=0.25, label="min / max")
-        ax.plot(c, stats.mean[:, j], color="tab:blue", lw=1.2, label="mean")
-        ax.plot(overlay[0] * MM, overlay[1][:, j], color="tab:red", lw=0.7, label=label)
-        ax.set(ylabel=F_NAMES[j])
-    for ax in axes[1]:
-        ax.set_xlabel("distance to goal [mm]")
-    axes[0, 0].legend(fontsize=7)
-    fig.suptitle("f_h along the insertion (binned over all demonstrations)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_variance(stats, path):
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True)
-    for j, ax in enumerate(axes.flat):
-        ax.plot(stats.centers * MM, stats.var[:, j], marker=".", lw=1)
-        ax.set(ylabel=f"var {F_NAMES[j]}^2")
-    for ax in axes[1]:
-        ax.set_xlabel("distance to goal [mm]")
-    fig.suptitle(f"variance of f_h in {len(stats.centers)} bins")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_histograms(frames, edges, value_bins, band, path):
-    fig, axes = plt.subplots(4, 3, figsize=(13, 12), sharex=True)
-    for block, (values, names) in enumerate(((frames.f_h, F_NAMES), (frames.x_dot, V_NAMES))):
-        counts, vedges = analysis.histogram2d(frames.distance, values, edges, value_bins)
-        for j in range(6):
-            ax = axes.flat[6 * block + j]
-            ax.pcolormesh(edges * MM, vedges[j], np.log1p(counts[j].T), cmap="Greys", shading="flat")
-            if block == 0:
-                ax.plot(band.centers * MM, band.min[:, j], "tab:blue", lw=0.6)
-                ax.plot(band.centers * MM, band.max[:, j], "tab:blue", lw=0.6)
-            ax.set(ylabel=names[j])
-    for ax in axes[-1]:
-        ax.set_xlabel("distance to goal [mm]")
-    fig.suptitle("2-D histograms of f_h and x_dot (log count)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_over_time(ds, idx, exact, path):
-    panels = [("x [mm]", lambda d: d.x[:, 0] * MM), ("z [mm]", lambda d: d.x[:, 2] * MM), ("q_z", lambda d: d.x[:, 6]),
-              ("w_z [rad/s]", lambda d: d.x_dot[:, 5]), ("f_z [N]", lambda d: d.f_h[:, 2]), ("t_z [N m]", lambda d: d.f_h[:, 5])]  # fmt: skip
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 11), sharex=True)
-    for i in idx:
-        d = ds.demos[i]
-        for ax, (_, fn) in zip(axes, panels):
-            ax.plot(d.t, fn(d), lw=0.8, label=f"{ds.keys[i]} ({d.meta['duration_s']:.1f} s)")
-    for ax, (name, _) in zip(axes, panels):
-        ax.set_ylabel(name)
-    axes[0].legend(fontsize=7, ncol=2)
-    axes[-1].set_xlabel("t [s]")
-    start = np.round(np.asarray(ds.demos[idx[0]].meta["start_pose"][:3]) * MM, 1).tolist()
-    fig.suptitle(f"{len(idx)} demonstrations from {'the same start' if exact else 'the closest starts to'} {start} mm")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_durations(ds, q, path):
-    dur = ds.durations()
-    fig, ax = plt.subplots(figsize=(8, 4))
-    groups = [(name, [ds.keys.index(k) for k in ds.masks.get(name, []) if k in ds.keys]) for name in ("train", "valid")]
-    groups = [(n, g) for n, g in groups if g] or [("all", list(range(len(ds.demos))))]
-    bins = np.histogram_bin_edges(dur, bins=min(50, max(5, len(dur) // 5)))
-    ax.hist([dur[g] for _, g in groups], bins=bins, stacked=True, label=[f"{n} ({len(g)})" for n, g in groups])
-    for i, v in enumerate(q):
-        ax.axvline(v, color="k", ls="--", lw=1)
-        ax.text(v, ax.get_ylim()[1] * 0.95, f" Q{i + 1} = {v:.1f} s", fontsize=8)
-    ax.set(xlabel="duration [s]", ylabel="demonstrations", title=f"{len(dur)} demonstrations, {dur.sum() / 60:.1f} min in all")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_by_order(ds, window, path):
-    order = analysis.creation_order(ds)
-    dur = ds.durations()[np.argsort(order)]
-    order = np.sort(order)
-    fig, ax = plt.subplots(figsize=(8, 4))
-    ax.scatter(order, dur, s=6, alpha=0.6, label="demonstration")
-    ax.plot(order, analysis.running_mean(dur, window), color="tab:red", label=f"running mean ({window})")
-    ax.set(xlabel="order of creation", ylabel="duration [s]", title="duration over order of creation")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+from assembly_common.results import write_json
+from warp_assembly.demos.dataset import load_demos
+from warp_assembly.demos.plots import dataset_report
 
 
 @hydra.main(config_path="../configs", config_name="analyze_dataset", version_base=None)
@@ -146,33 +27,12 @@ def main(cfg: DictConfig) -> None:
     out = Path(HydraConfig.get().runtime.output_dir)
     path = Path(to_absolute_path(cfg.dataset))
     ds = load_demos(path, mask=cfg.mask)
-    frames = analysis.stack_frames(ds)
-    band_edges = np.linspace(0.0, cfg.max_distance, cfg.band_bins + 1)
-    band = analysis.binned_stats(frames.distance, frames.f_h, band_edges)
-    var = analysis.binned_stats(frames.distance, frames.f_h, np.linspace(0.0, cfg.max_distance, cfg.variance_bins + 1))
-    k = int(cfg.overlay_demo)
-    if not 0 <= k < len(ds.demos):
-        raise ValueError(f"overlay_demo must index one of the {len(ds.demos)} demonstrations, got {k}")
-    overlay = (analysis.distance_to_goal(ds.demos[k].x), ds.demos[k].f_h)
-    group = analysis.group_by_start_pose(ds)[0]
-    exact = len(group) >= 2
-    same = group[: cfg.same_start] if exact else analysis.nearest_start_poses(ds, cfg.same_start)
-
-    plot_xyz_traces(ds, cfg.max_traces, out / "xyz_traces.png")
-    plot_band(band, overlay, ds.keys[k], out / "f_h_band.png")
-    plot_variance(var, out / "f_h_variance.png")
-    plot_histograms(frames, band_edges, cfg.value_bins, band, out / "histograms.png")
-    plot_over_time(ds, same, exact, out / "features_over_time.png")
-    results = analysis.summary(ds)
-    plot_durations(ds, results["duration_quartiles_s"], out / "durations.png")
-    plot_by_order(ds, cfg.trend_window, out / "durations_by_order.png")
-
-    results.update({
-        "dataset": os.fspath(path), "mask": cfg.mask, "dataset_size_mb": path.stat().st_size / 2**20,
-        "frames_within_max_distance": int(band.count.sum()), "same_start_demos": [ds.keys[i] for i in same],
-        "same_start_exact": exact, "figures": sorted(p.name for p in out.glob("*.png")),
-    })  # fmt: skip
-    atomic_write_text(out / "results.json", json.dumps(results, indent=2))
+    results = dataset_report(ds, out, max_distance=cfg.max_distance, band_bins=cfg.band_bins,
+                             variance_bins=cfg.variance_bins, value_bins=cfg.value_bins,
+                             overlay_demo=cfg.overlay_demo, same_start=cfg.same_start, max_traces=cfg.max_traces,
+                             trend_window=cfg.trend_window)
+    results.update({"dataset": os.fspath(path), "mask": cfg.mask, "dataset_size_mb": path.stat().st_size / 2**20})
+    write_json(out / "results.json", results)
     print(json.dumps({k: results[k] for k in ("demos", "duration_quartiles_s", "dataset_size_mb")}))
 
 

@@ -36,8 +36,8 @@ def load_task(name: str):
 
 def extra_task(name: str, worlds: int, frames: int, threads: int) -> dict:
     """Our throughput on another task: push + wiggle feedback from the task's own starts (not compared)."""
+    from warp_assembly.demos.open_loop import push_wrench, wiggle_torque
     from warp_assembly.sim import AssemblySim
-    from warp_assembly.strategies import push_wrench, wiggle_torque
 
     task, cfg = load_task(name)
     sim = AssemblySim(task, worlds, threads=threads)

@@ -19,7 +19,16 @@ import time
 import numpy as np
 import torch
 
-from skill_model import ModelConfig, TrainConfig, budget_for_k, build_model, count_parameters, time_to_plateau, train, units_for_budget
+from skill_model import (
+    ModelConfig,
+    TrainConfig,
+    budget_for_k,
+    build_model,
+    count_parameters,
+    time_to_plateau,
+    train,
+    units_for_budget,
+)
 from skill_model.features import feature_columns, stack_demos
 from skill_model.sampler import SubsequenceSampler
 from skill_model.synthetic import synthetic_demos
@@ -70,7 +79,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     if args.dataset:
-        from warp_assembly.dataset import load_demos
+        from warp_assembly.demos.dataset import load_demos
 
         train_demos, valid_demos = load_demos(args.dataset, "train").demos, load_demos(args.dataset, "valid").demos
     else:

@@ -19,8 +19,8 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.atomic_io import atomic_write_text  # noqa: E402
-from warp_assembly.dataset import load_demos, make_env_args, write_demos
-from warp_assembly.demonstrators import DemonstratorConfig, OperatorFamily, RecordConfig, record_demos
+from warp_assembly.demos import DemonstratorConfig, OperatorFamily, RecordConfig, record_demos
+from warp_assembly.demos.dataset import load_demos, make_env_args, write_demos
 from warp_assembly.tasks.library import make_task
 
 

@@ -18,7 +18,7 @@ import shutil
 import subprocess
 import sys
 
-import numpy as np
+from warp_assembly.viz.rerun_log import demos_to_rrd
 
 
 def open_viewer(path: str) -> None:
@@ -26,29 +26,6 @@ def open_viewer(path: str) -> None:
     if exe is None:
         raise SystemExit("the `rerun` viewer executable is not on PATH (it ships with rerun-sdk)")
     subprocess.Popen([exe, path])
-
-
-def demos_to_rrd(dataset: str, out: str, demos: list[int] | None, first: int | None, task_name: str | None,
-                 task_kwargs: dict | None) -> str:
-    from warp_assembly.dataset import load_demos
-    from warp_assembly.tasks.library import make_task
-    from warp_assembly.viz.rerun_log import record_batch
-
-    ds = load_demos(dataset)
-    n = len(ds.demos)
-    idx = list(range(min(first or n, n))) if demos is None else demos
-    bad = [i for i in idx if not 0 <= i < n]
-    if bad:
-        raise SystemExit(f"demo indices {bad} out of range: {dataset} holds {n} demonstrations")
-    env_kwargs = ds.env_args.get("env_kwargs", {})
-    name = task_name or ds.env_args.get("env_name")
-    kwargs = task_kwargs if task_kwargs is not None else env_kwargs.get("task_kwargs", {})
-    task = make_task(name, **kwargs)
-    T = max(len(ds.demos[i].x) for i in idx)
-    x = np.stack([np.concatenate([ds.demos[i].x, np.repeat(ds.demos[i].x[-1:], T - len(ds.demos[i].x), 0)])
-                  for i in idx], axis=1)
-    dt = float(np.median(np.diff(ds.demos[idx[0]].t))) if len(ds.demos[idx[0]].t) > 1 else 0.01
-    return record_batch(out, task, x, dt, labels=[ds.keys[i] for i in idx], application_id="demonstrations")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -63,7 +40,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--spawn", action="store_true", help="open the written recording in the viewer")
     a = ap.parse_args(argv)
     if a.dataset:
-        path = demos_to_rrd(a.dataset, a.out, a.demos, a.first, a.task, a.task_kwargs)
+        try:
+            path = demos_to_rrd(a.dataset, a.out, a.demos, a.first, a.task, a.task_kwargs)
+        except ValueError as exc:
+            raise SystemExit(str(exc)) from exc
         print(f"wrote {path}")
         if a.spawn:
             open_viewer(path)

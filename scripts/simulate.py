@@ -27,8 +27,8 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from assembly_common.atomic_io import atomic_write, atomic_write_text  # noqa: E402
+from warp_assembly.demos.open_loop import push_wrench, wiggle_torque  # noqa: E402
 from warp_assembly.sim import STATUS_NAMES, AssemblySim, SimParams  # noqa: E402
-from warp_assembly.strategies import push_wrench, wiggle_torque  # noqa: E402
 from warp_assembly.tasks.library import make_task  # noqa: E402
 from warp_assembly.viz.rerun_log import record_batch  # noqa: E402
 

@@ -15,11 +15,11 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
-from warp_assembly.dataset import make_env_args
+from warp_assembly.demos.dataset import make_env_args
+from warp_assembly.demos.teach_device import KeyboardDevice, SpaceMouseDevice, TeachDeviceModel
+from warp_assembly.demos.teleop import RerunViewer, SessionConfig, run_session, task_scene_logger
 from warp_assembly.sim import AssemblySim
 from warp_assembly.tasks.library import make_task
-from warp_assembly.teach.device import KeyboardDevice, SpaceMouseDevice, TeachDeviceModel
-from warp_assembly.teach.session import RerunViewer, SessionConfig, run_session, task_scene_logger
 
 
 @hydra.main(config_path="../configs", config_name="teleop", version_base=None)

@@ -27,7 +27,7 @@ from skill_model import (
     units_for_budget,
 )
 from skill_model.features import n_inputs, parse_features
-from warp_assembly.dataset import DemoDataset, load_demos
+from warp_assembly.demos.dataset import DemoDataset, load_demos
 
 
 def select_demos(data: DemoDataset, train_mask: str, valid_mask: str) -> tuple[list, list]:

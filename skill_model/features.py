@@ -22,7 +22,7 @@ WRENCH_DIM = 6
 
 
 class DemoLike(Protocol):
-    """Anything with the arrays of ``warp_assembly.dataset.Demo``: ``x (T, 7)``, ``x_dot (T, 6)``, ``f_h (T, 6)``."""
+    """Anything with the arrays of ``warp_assembly.demos.dataset.Demo``: ``x (T, 7)``, ``x_dot (T, 6)``, ``f_h (T, 6)``."""
 
     x: np.ndarray
     x_dot: np.ndarray

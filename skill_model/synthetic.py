@@ -14,7 +14,7 @@ import numpy as np
 
 @dataclass
 class SyntheticDemo:
-    """Same arrays as ``warp_assembly.dataset.Demo``: ``x (T, 7)``, ``x_dot (T, 6)``, ``f_h (T, 6)``, ``t (T,)``."""
+    """Same arrays as ``warp_assembly.demos.dataset.Demo``: ``x (T, 7)``, ``x_dot (T, 6)``, ``f_h (T, 6)``, ``t (T,)``."""
 
     x: np.ndarray
     x_dot: np.ndarray

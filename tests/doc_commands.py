@@ -235,7 +235,7 @@ def smoke(command: Command, fx: Fixtures, n: int) -> list[str]:
 def write_dataset(path: Path) -> None:
     """A small toy-brick dataset (synthetic demonstrations, robomimic layout with every mask)."""
     from skill_model.synthetic import synthetic_demos
-    from warp_assembly.dataset import Demo, make_env_args, write_demos
+    from warp_assembly.demos.dataset import Demo, make_env_args, write_demos
     from warp_assembly.tasks.library import make_task
 
     task = make_task("toy_brick")

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warp_assembly import analysis
-from warp_assembly.dataset import Demo, load_demos, make_env_args, write_demos
+from warp_assembly.demos import analysis
+from warp_assembly.demos.dataset import Demo, load_demos, make_env_args, write_demos
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = make_env_args("toy_brick", {"dt": 0.01})

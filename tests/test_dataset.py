@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from warp_assembly import dataset as dsmod
-from warp_assembly.dataset import (
+from warp_assembly.demos import dataset as dsmod
+from warp_assembly.demos.dataset import (
     QUALITY_MASKS,
     DatasetError,
     Demo,

@@ -4,7 +4,7 @@ raises DatasetError naming the file; never a raw h5py/numpy error, never silentl
 import numpy as np
 import pytest
 
-from warp_assembly.dataset import DatasetError, Demo, load_demos, make_env_args, write_demos
+from warp_assembly.demos.dataset import DatasetError, Demo, load_demos, make_env_args, write_demos
 
 ENV = make_env_args("toy_brick", {"dt": 0.01})
 

@@ -12,8 +12,7 @@ import pytest
 import torch
 
 from assembly_common.pose import quat_from_rotvec, quat_to_rotvec
-from warp_assembly.dataset import load_demos
-from warp_assembly.demonstrators import (
+from warp_assembly.demos import (
     MODES,
     STRATEGIES,
     HumanLikeDemonstrator,
@@ -23,9 +22,10 @@ from warp_assembly.demonstrators import (
     record_demos,
     sample_operators,
 )
+from warp_assembly.demos.dataset import load_demos
+from warp_assembly.demos.teach_device import TeachDeviceModel
 from warp_assembly.sim import AssemblySim
 from warp_assembly.tasks.library import make_task
-from warp_assembly.teach.device import TeachDeviceModel
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXED_TOY_START = {"nominal": (0.035, 0.0, 0.010), "position_range": (0.0, 0.0, 0.0), "tilt_max": 0.0, "yaw_max": 0.0}

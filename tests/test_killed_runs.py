@@ -18,7 +18,7 @@ import torch
 
 from skill_model.checkpoint import load_checkpoint
 from skill_model.curves import read_curve_csv
-from warp_assembly.dataset import DatasetError, load_demos
+from warp_assembly.demos.dataset import DatasetError, load_demos
 
 ROOT = Path(__file__).resolve().parents[1]
 RNG = np.random.default_rng(12)
@@ -86,7 +86,7 @@ def test_killed_recorder_keeps_every_flushed_demo(tmp_path):
 
 def _tiny_dataset(path):
     from skill_model.synthetic import synthetic_demos
-    from warp_assembly.dataset import Demo, make_env_args, write_demos
+    from warp_assembly.demos.dataset import Demo, make_env_args, write_demos
 
     demos = [Demo(x=d.x, x_dot=d.x_dot, f_h=d.f_h, t=d.t, meta={"task": "toy", "start_pose": d.x[0], "seed": i,
                                                                   "success": True})

@@ -9,8 +9,8 @@ import torch
 from omegaconf import OmegaConf
 
 from assembly_common.pose import quat_angle
-from warp_assembly.dataset import load_demos, make_env_args, write_demos
-from warp_assembly.demonstrators import OperatorFamily, RecordConfig, plan_for_task, record_demos
+from warp_assembly.demos import OperatorFamily, RecordConfig, plan_for_task, record_demos
+from warp_assembly.demos.dataset import load_demos, make_env_args, write_demos
 from warp_assembly.tasks.library import make_task
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -39,8 +39,8 @@ def test_simulate_script_writes_recording_plot_and_results(tmp_path):
 
 
 def test_replay_dataset_to_rrd(tmp_path):
-    from scripts.replay import demos_to_rrd
-    from warp_assembly.dataset import Demo, make_env_args, write_demos
+    from warp_assembly.demos.dataset import Demo, make_env_args, write_demos
+    from warp_assembly.viz.rerun_log import demos_to_rrd
 
     T = 40
     demos = []

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from skill_model.evaluation import THESIS_FIXED_STARTS, evaluate, fixed_start, heldout_starts
-from warp_assembly import dataset
+from warp_assembly.demos import dataset
 from warp_assembly.tasks.library import make_task
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-dataset = pytest.importorskip("warp_assembly.dataset", reason="warp_assembly.dataset is not on main yet")
+dataset = pytest.importorskip("warp_assembly.demos.dataset", reason="warp_assembly.demos.dataset is not on main yet")
 
 from skill_model.synthetic import synthetic_demos  # noqa: E402
 

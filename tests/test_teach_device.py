@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from warp_assembly.dataset import load_demos, make_env_args
-from warp_assembly.teach.device import (
+from warp_assembly.demos.dataset import load_demos, make_env_args
+from warp_assembly.demos.teach_device import (
     FakeDevice,
     KeyboardDevice,
     KeyboardMapper,
@@ -20,7 +20,7 @@ from warp_assembly.teach.device import (
     displacement_to_wrench,
     make_input_device,
 )
-from warp_assembly.teach.session import RerunViewer, SessionConfig, record_demo, run_session
+from warp_assembly.demos.teleop import RerunViewer, SessionConfig, record_demo, run_session
 
 BOUND = torch.tensor([34.0, 34.0, 34.0, 3.4, 3.4, 3.4])
 

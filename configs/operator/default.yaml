@@ -1,4 +1,4 @@
-# The population of simulated operators (warp_assembly.demonstrators.OperatorFamily): uniform ranges
+# The population of simulated operators (warp_assembly.demos.OperatorFamily): uniform ranges
 # (low, high) of each person's traits. Levels are fractions of the teach-device bounds; times in s.
 force_level: [0.22, 0.5]
 torque_level: [0.35, 0.8]

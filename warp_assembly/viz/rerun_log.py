@@ -72,3 +72,31 @@ def record_batch(
         )
     rec.flush()
     return path
+
+
+def demos_to_rrd(dataset: str, out: str, demos: list[int] | None = None, first: int | None = None,
+                 task_name: str | None = None, task_kwargs: dict | None = None) -> str:
+    """Write demonstrations of an HDF5 ``dataset`` side by side to the recording ``out``; returns ``out``.
+
+    ``demos`` indexes the demonstrations (default: the ``first`` N, or all). Shorter ones are padded with
+    their last pose. The task comes from the dataset's ``env_args`` unless ``task_name``/``task_kwargs``
+    are given. Raises ``ValueError`` for an index out of range.
+    """
+    from warp_assembly.demos.dataset import load_demos
+    from warp_assembly.tasks.library import make_task
+
+    ds = load_demos(dataset)
+    n = len(ds.demos)
+    idx = list(range(min(first or n, n))) if demos is None else demos
+    bad = [i for i in idx if not 0 <= i < n]
+    if bad:
+        raise ValueError(f"demo indices {bad} out of range: {dataset} holds {n} demonstrations")
+    env_kwargs = ds.env_args.get("env_kwargs", {})
+    name = task_name or ds.env_args.get("env_name")
+    kwargs = task_kwargs if task_kwargs is not None else env_kwargs.get("task_kwargs", {})
+    task = make_task(name, **kwargs)
+    T = max(len(ds.demos[i].x) for i in idx)
+    x = np.stack([np.concatenate([ds.demos[i].x, np.repeat(ds.demos[i].x[-1:], T - len(ds.demos[i].x), 0)])
+                  for i in idx], axis=1)
+    dt = float(np.median(np.diff(ds.demos[idx[0]].t))) if len(ds.demos[idx[0]].t) > 1 else 0.01
+    return record_batch(out, task, x, dt, labels=[ds.keys[i] for i in idx], application_id="demonstrations")

@@ -3,7 +3,7 @@
 The distance to the goal ``||x[:3]||`` serves as the one-dimensional reference along the insertion;
 frames of all demonstrations are grouped into bins of it ("statistical data binning", Fig. 3.9) to
 expose the spread (min/max band), the variance (Fig. 3.10) and the density (Fig. 3.11) of ``f_h`` and
-``x_dot``. Pure functions over numpy arrays and a :class:`~warp_assembly.dataset.DemoDataset`.
+``x_dot``. Pure functions over numpy arrays and a :class:`~warp_assembly.demos.dataset.DemoDataset`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from warp_assembly.dataset import QUALITY_MASKS, DemoDataset, duration_quartiles
+from warp_assembly.demos.dataset import QUALITY_MASKS, DemoDataset, duration_quartiles
 
 
 @dataclass

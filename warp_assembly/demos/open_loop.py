@@ -1,7 +1,7 @@
 """Simple open-loop strategies for the simulator's main job and tests: push, push + wiggle.
 
 Pure batched functions of the observed pose; the human-like demonstrators live in
-``warp_assembly.demonstrators``.
+``warp_assembly.demos``.
 """
 
 from __future__ import annotations

@@ -25,8 +25,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from warp_assembly.dataset import Demo, write_demos
-from warp_assembly.teach.device import InputDevice, TeachDeviceModel
+from warp_assembly.demos.dataset import Demo, write_demos
+from warp_assembly.demos.teach_device import InputDevice, TeachDeviceModel
 
 
 @dataclass

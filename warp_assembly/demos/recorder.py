@@ -18,13 +18,13 @@ import torch
 from tqdm import tqdm
 
 from assembly_common.pose import quat_angle
-from warp_assembly.dataset import Demo
-from warp_assembly.demonstrators.operators import OperatorFamily, sample_operators
-from warp_assembly.demonstrators.plans import IntentPlan, plan_for_task
-from warp_assembly.demonstrators.policy import MODES, DemonstratorConfig, HumanLikeDemonstrator
+from warp_assembly.demos.dataset import Demo
+from warp_assembly.demos.demonstrator import MODES, DemonstratorConfig, HumanLikeDemonstrator
+from warp_assembly.demos.operators import OperatorFamily, sample_operators
+from warp_assembly.demos.plans import IntentPlan, plan_for_task
+from warp_assembly.demos.teach_device import TeachDeviceModel
 from warp_assembly.sim import AssemblySim
 from warp_assembly.tasks.base import AssemblyTask
-from warp_assembly.teach.device import TeachDeviceModel
 
 
 @dataclass

@@ -3,7 +3,7 @@
 Each world's operator sees only what a person at the screen sees, the active part's pose ``x`` (B, 7)
 and motion ``x_dot`` (B, 6), with a reaction latency (a delay buffer of a few frames) and some
 anticipation from the motion it saw; never contact forces. It pushes towards the next waypoint of the
-task's :class:`~warp_assembly.demonstrators.plans.IntentPlan` and, when the distance to that waypoint stops
+task's :class:`~warp_assembly.demos.plans.IntentPlan` and, when the distance to that waypoint stops
 decreasing for a while (a stall), switches to a human strategy drawn from its own preferences:
 
 * ``wiggle``: alternating torques about its preferred axis (stick-slip breaks static friction),
@@ -25,9 +25,9 @@ import torch
 
 from assembly_common.batch import clip_norm
 from assembly_common.pose import quat_to_rotvec
-from warp_assembly.demonstrators.operators import STRATEGIES, Operators
-from warp_assembly.demonstrators.plans import IntentPlan
-from warp_assembly.teach.device import TeachDeviceModel
+from warp_assembly.demos.operators import STRATEGIES, Operators
+from warp_assembly.demos.plans import IntentPlan
+from warp_assembly.demos.teach_device import TeachDeviceModel
 
 PUSH = 0
 MODES = ("push", *STRATEGIES)
