@@ -1,7 +1,12 @@
 """LSTM + Mixture-Density-Network assembly skills (thesis section 3.3): model, training, inference."""
 
-from skill_model.checkpoint import (CheckpointError, export_inference_checkpoint, load_checkpoint, load_skill_model,
-                                   model_from_payload)
+from skill_model.checkpoint import (
+                                   CheckpointError,
+                                   export_inference_checkpoint,
+                                   load_checkpoint,
+                                   load_skill_model,
+                                   model_from_payload,
+)
 from skill_model.curves import plot_curves, read_curve_csv, time_to_plateau, write_curve_csv
 from skill_model.features import FEATURE_SETS, parse_features
 from skill_model.mdn import MixtureParams, mixture_log_prob, mixture_mean, mixture_nll, sample_mixture
@@ -10,7 +15,7 @@ from skill_model.params import THESIS_BUDGET_EXCEPTIONS, budget_for_k, count_par
 from skill_model.policy import SkillPolicy
 from skill_model.sampler import SubsequenceSampler
 from skill_model.standardise import Standardiser
-from skill_model.training import TrainConfig, TrainResult, build_model, evaluate, train
+from skill_model.training import TrainConfig, TrainResult, build_model, held_out_loss, train
 
 __all__ = [
     "FEATURE_SETS",
@@ -26,7 +31,7 @@ __all__ = [
     "budget_for_k",
     "build_model",
     "count_parameters",
-    "evaluate",
+    "held_out_loss",
     "CheckpointError",
     "export_inference_checkpoint",
     "load_checkpoint",

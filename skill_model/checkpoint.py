@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from assembly_common.atomic_io import atomic_write
+from skill_model.features import ROW_WIDTH, WRENCH_DIM
 from skill_model.model import ModelConfig, SkillModel
 from skill_model.standardise import Standardiser
 
@@ -104,7 +105,7 @@ def check_payload(payload: Any, where: str = "checkpoint") -> dict[str, Any]:
         raise CheckpointError(f"{where}: missing {missing}; a skill_model checkpoint has {list(MODEL_KEYS)}")
     if not isinstance(payload["model_config"], dict):
         raise CheckpointError(f"{where}: model_config must be a dict, got {type(payload['model_config']).__name__}")
-    for name, width in (("input_standardiser", 19), ("label_standardiser", 6)):
+    for name, width in (("input_standardiser", ROW_WIDTH), ("label_standardiser", WRENCH_DIM)):
         st = payload[name]
         if not isinstance(st, dict) or set(st) != {"mean", "std"}:
             raise CheckpointError(f"{where}: {name} must be a dict {{mean, std}}, got {st!r:.200}")

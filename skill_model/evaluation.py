@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol, Sequence
 
 import numpy as np
@@ -254,6 +255,19 @@ def plot_boxplots(results: dict[str, EvalResult], limit_s: float, path: str, tit
     fig.tight_layout()
     save_figure(fig, path, dpi=120, tight=False)
     return path
+
+
+def plot_distance(result: EvalResult, path: str | Path, worlds: int = 64) -> Path:
+    """Goal distance (mm) over time of the first ``worlds`` rollouts (Fig. 5.3), the 0.5 mm goal dashed; PNG."""
+    plt = pyplot()
+    t = np.arange(result.distance_curve.shape[0]) * result.curve_dt
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(t, 1e3 * result.distance_curve[:, :worlds], lw=0.7, alpha=0.6)
+    ax.axhline(0.5, color="g", lw=0.8, ls="--")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("distance to goal [mm]")
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=120, tight=False)
 
 
 def draw_boxplots(ax, results: dict[str, EvalResult], limit_s: float) -> None:

@@ -15,6 +15,8 @@ import numpy as np
 
 #: Width of each raw feature block, in the order of eq. (3.8).
 FEATURE_WIDTHS: dict[str, int] = {"x": 7, "x_dot": 6, "f_h": 6}
+#: Width of the full row ``[x, x_dot, f_h]`` (19).
+ROW_WIDTH = sum(FEATURE_WIDTHS.values())
 #: The feature subsets studied in section 5.1.5.
 FEATURE_SETS: tuple[str, ...] = ("x", "x_dot", "x,x_dot", "x,x_dot,f_h")
 #: Dimension c of the predicted wrench.

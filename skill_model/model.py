@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field
 import torch
 from torch import nn
 
-from skill_model.features import WRENCH_DIM, feature_columns, n_inputs, parse_features
+from skill_model.features import ROW_WIDTH, WRENCH_DIM, feature_columns, n_inputs, parse_features
 from skill_model.mdn import MDNHead, MeanHead, MixtureParams, mixture_mean, mixture_nll
 from skill_model.standardise import Standardiser
 
@@ -81,9 +81,9 @@ class SkillModel(nn.Module):
         super().__init__()
         self.config = config
         cols = feature_columns(config.features)
-        if inputs.mean.shape != (19,) or labels.mean.shape != (WRENCH_DIM,):
+        if inputs.mean.shape != (ROW_WIDTH,) or labels.mean.shape != (WRENCH_DIM,):
             raise ValueError(
-                f"standardisers must cover 19 input and {WRENCH_DIM} label features; "
+                f"standardisers must cover {ROW_WIDTH} input and {WRENCH_DIM} label features; "
                 f"got {inputs.mean.shape} and {labels.mean.shape}"
             )
         self.register_buffer("columns", torch.as_tensor(cols))
@@ -113,8 +113,8 @@ class SkillModel(nn.Module):
 
     def standardise_inputs(self, rows: torch.Tensor) -> torch.Tensor:
         """Full rows ``(..., 19)`` in SI units -> selected, standardised inputs ``(..., n_inputs)``."""
-        if rows.shape[-1] != 19:
-            raise ValueError(f"expected rows [x, x_dot, f_h] of width 19 in the last dim; got shape {tuple(rows.shape)}")
+        if rows.shape[-1] != ROW_WIDTH:
+            raise ValueError(f"expected rows [x, x_dot, f_h] of width {ROW_WIDTH} in the last dim; got shape {tuple(rows.shape)}")
         return ((rows - self.in_mean) / self.in_std).index_select(-1, self.columns)
 
     def standardise_wrench(self, f_h: torch.Tensor) -> torch.Tensor:

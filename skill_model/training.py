@@ -14,8 +14,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from skill_model.checkpoint import (CheckpointError, load_checkpoint, model_from_payload, model_payload,
-                                   save_checkpoint)
+from skill_model.checkpoint import CheckpointError, load_checkpoint, model_from_payload, model_payload, save_checkpoint
 from skill_model.curves import plot_curves, write_curve_csv
 from skill_model.features import WRENCH_DIM, DemoLike, feature_columns, stack_demos
 from skill_model.mdn import mixture_mean, mixture_nll
@@ -106,7 +105,7 @@ def _samplers(model: SkillModel, train_demos, valid_demos, memory: int, seeds) -
 
 
 @torch.no_grad()
-def evaluate(model: SkillModel, inputs: torch.Tensor, labels: torch.Tensor, chunk: int = 2048) -> tuple[float, float]:
+def held_out_loss(model: SkillModel, inputs: torch.Tensor, labels: torch.Tensor, chunk: int = 2048) -> tuple[float, float]:
     """``(loss, mse)`` over standardised ``inputs (n, N+1, F)`` and ``labels (n, 6)``.
 
     ``loss`` is the NLL (eq. 3.19) for MDN models and the MSE for the deterministic one; ``mse`` is the
@@ -180,7 +179,7 @@ def train(
         curve, start, wall_offset = payload["curve"], payload["iteration"], payload["wall_s"]
     else:
         # the untrained model's held-out loss anchors the curve (and the plateau criterion)
-        loss0, mse0 = evaluate(model, eval_in, eval_lab)
+        loss0, mse0 = held_out_loss(model, eval_in, eval_lab)
         curve.append({"iteration": 0, "train_loss": math.nan, "eval_loss": loss0, "eval_mse": mse0, "wall_s": 0.0})
 
     def checkpoint(iteration: int, wall: float) -> None:
@@ -213,7 +212,7 @@ def train(
         running += loss.item()
         done = it + 1
         if done % config.eval_interval == 0 or done == config.iterations:
-            eval_loss, eval_mse = evaluate(model, eval_in, eval_lab)
+            eval_loss, eval_mse = held_out_loss(model, eval_in, eval_lab)
             n = done - int(curve[-1]["iteration"])
             row = {"iteration": done, "train_loss": running / n, "eval_loss": eval_loss, "eval_mse": eval_mse,
                    "wall_s": time.perf_counter() - t0}

@@ -101,7 +101,7 @@ def test_starts():
 
 
 def test_rewrite_positional():
-    from scripts.eval_skill import rewrite_positional
+    from skill_model.jobs import rewrite_positional
 
     out = rewrite_positional(["eval_skill.py", "--config-name", "sweep/k", "ck.pt", "eval.rollouts=3", "-m"])
     assert out[:3] == ["eval_skill.py", "--config-name", "sweep/k"] and out[4:] == ["eval.rollouts=3", "-m"]

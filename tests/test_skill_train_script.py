@@ -57,7 +57,7 @@ def test_train_skill_script_memoryless_baseline(tmp_path):
 
 
 def test_select_demos_unions_masks_and_never_trains_on_held_out_demos(tmp_path):
-    from scripts.train_skill import select_demos
+    from skill_model.jobs import select_demos
 
     data = tmp_path / "tiny.hdf5"
     _write_tiny_dataset(data)

@@ -1,0 +1,176 @@
+"""The skill's two jobs as functions of a Hydra config: train on demonstrations, evaluate in closed loop.
+
+``scripts/train_skill.py`` and ``scripts/eval_skill.py`` are thin entry points over :func:`train_job` and
+:func:`eval_job` (configs ``configs/train_skill.yaml`` and ``configs/eval_skill.yaml``); a sweep job
+(``train_first=true``, ``configs/sweep/``) runs both into one folder.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from hydra.utils import to_absolute_path
+from omegaconf import DictConfig, OmegaConf
+
+from assembly_common.results import write_csv, write_json
+from skill_model.checkpoint import load_skill_model
+from skill_model.curves import time_to_plateau
+from skill_model.evaluation import evaluate, fixed_start, heldout_starts, plot_boxplots, plot_distance
+from skill_model.features import n_inputs, parse_features
+from skill_model.model import ModelConfig
+from skill_model.params import budget_for_k, count_parameters, units_for_budget
+from skill_model.policy import SkillPolicy
+from skill_model.training import TrainConfig, train
+from warp_assembly.demos.dataset import DemoDataset, load_demos
+from warp_assembly.tasks.library import make_task
+from warp_assembly.viz.rerun_log import record_batch
+
+VALUE_FLAGS = {"--config-name", "-cn", "--config-path", "-cp", "--config-dir", "-cd", "--cfg", "-c", "--package", "-p",
+               "--experimental-rerun", "--info", "-i"}
+
+
+def rewrite_positional(argv: list[str]) -> list[str]:
+    """Turn the one positional argument (a checkpoint path) into the override ``checkpoint=PATH``."""
+    out, skip = [argv[0]], False
+    for a in argv[1:]:
+        if skip or a.startswith("-") or "=" in a:
+            skip = a in VALUE_FLAGS
+            out.append(a)
+        else:
+            out.append(f"checkpoint={Path(a).resolve()}")
+    return out
+
+
+
+
+def select_demos(data: DemoDataset, train_mask: str, valid_mask: str) -> tuple[list, list]:
+    """``(train demos, held-out demos)`` of a dataset by filter keys.
+
+    ``train_mask`` is one filter key or a union ``"q0_q1+q1_q2"``; demos of ``valid_mask`` are always
+    removed from it, so that the quartile masks (computed over both splits) never leak held-out demos.
+    """
+    names = [m.strip() for m in train_mask.split("+")]
+    for name in [*names, valid_mask]:
+        if name not in data.masks:
+            raise ValueError(f"no filter key {name!r} in the dataset; it has {sorted(data.masks)}")
+    held_out = set(data.masks[valid_mask])
+    chosen = set().union(*(data.masks[n] for n in names)) - held_out
+    train_demos = [d for k, d in zip(data.keys, data.demos) if k in chosen]
+    valid_demos = [d for k, d in zip(data.keys, data.demos) if k in held_out]
+    if not train_demos or not valid_demos:
+        raise ValueError(f"train mask {train_mask!r} minus {valid_mask!r} leaves {len(train_demos)} demos and "
+                         f"{valid_mask!r} has {len(valid_demos)}; both must be non-empty")
+    return train_demos, valid_demos
+
+
+def train_job(cfg: DictConfig, out_dir: Path) -> dict:
+    """Train the skill ``cfg.skill`` on ``cfg.dataset`` into ``out_dir`` (resuming); returns results.json's dict.
+
+    Writes checkpoint.pt, curve.csv and curve.png (:func:`skill_model.training.train`).
+    """
+    torch.set_num_threads(int(cfg.threads))
+    sk = cfg.skill
+    features = parse_features(sk.features)
+    budget = budget_for_k(sk.k, sk.param_budget, {int(k): int(v) for k, v in sk.budget_exceptions.items()})
+    units = int(sk.units) if sk.units is not None else units_for_budget(budget, sk.cell, sk.head, sk.k, n_inputs(features))
+    model_cfg = ModelConfig(cell=sk.cell, head=sk.head, units=units, k=sk.k, features=features,
+                            dropout=sk.dropout, sigma_floor=sk.sigma_floor, stride=sk.stride)
+    train_cfg = TrainConfig(**OmegaConf.to_container(cfg.train), seed=int(cfg.seed), device=str(cfg.device))
+    dataset = Path(to_absolute_path(cfg.dataset))
+    train_demos, valid_demos = select_demos(load_demos(dataset), str(cfg.train_mask), str(cfg.valid_mask))
+    result = train(model_cfg, train_demos, valid_demos, train_cfg, out_dir, resume=bool(cfg.resume),
+                   progress=bool(cfg.progress))
+    curve = result.curve
+    trained = [r for r in curve if r["iteration"] > 0]
+    plateau_s, plateau_it = time_to_plateau(curve)
+    wall = curve[-1]["wall_s"]
+    results = {
+        "dataset": str(dataset),
+        "train_mask": str(cfg.train_mask),
+        "train_demos": len(train_demos),
+        "valid_demos": len(valid_demos),
+        "model": model_cfg.to_dict(),
+        "parameters": count_parameters(sk.cell, sk.head, model_cfg.n_inputs, units, sk.k),
+        "memory": train_cfg.memory,
+        "iterations": int(curve[-1]["iteration"]),
+        "final_eval_loss": curve[-1]["eval_loss"],
+        "best_eval_loss": min(r["eval_loss"] for r in curve),
+        "final_eval_mse": curve[-1]["eval_mse"],
+        "loss": "nll" if sk.head == "mdn" else "mse",
+        "time_to_plateau_s": plateau_s,
+        "plateau_iteration": plateau_it,
+        "iterations_per_s": curve[-1]["iteration"] / wall if trained and wall > 0 else None,
+        "stopped_early": result.stopped_early,
+        "wall_s": wall,
+        "checkpoint": str(result.checkpoint),
+        "curve_csv": str(result.curve_csv),
+        "curve_png": str(result.curve_png),
+    }
+    return results
+
+
+def _starts(cfg: DictConfig, task) -> torch.Tensor:
+    n = int(cfg.eval.rollouts)
+    if cfg.eval.starts == "fixed":
+        return fixed_start(task).expand(n, 7).clone()
+    if cfg.eval.starts == "mixed":
+        return heldout_starts(task, n, int(cfg.seed))
+    raise ValueError(f"eval.starts must be 'mixed' or 'fixed', got {cfg.eval.starts!r}")
+
+
+def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
+    """Evaluate ``cfg.checkpoint`` (or train it first, ``cfg.train_first``) in closed loop; returns results.json's dict.
+
+    Writes rollouts.csv, boxplot.png, distance.png and rollouts.rrd into ``out_dir``.
+    """
+    torch.set_num_threads(int(cfg.threads))
+    train_results = None
+    if cfg.train_first:
+        train_results = train_job(cfg, out_dir)
+        write_json(out_dir / "results.json", train_results)
+        checkpoint = Path(train_results["checkpoint"])
+    else:
+        checkpoint = Path(to_absolute_path(str(cfg.checkpoint)))
+    if not checkpoint.is_file():
+        raise FileNotFoundError(f"checkpoint {checkpoint} does not exist (pass the checkpoint.pt of a train_skill run)")
+    task = make_task(cfg.task.name, **OmegaConf.to_container(cfg.task.kwargs))
+    ev = cfg.eval
+    starts = _starts(cfg, task)
+    batch = min(int(ev.batch), len(starts))
+    model = load_skill_model(checkpoint, str(cfg.device))
+    hold = int(ev.hold) if ev.hold is not None else int(model.config.stride)
+    policy = SkillPolicy(model, num_worlds=batch, mode=str(ev.mode), hold=hold, strength=float(ev.strength),
+                         noise_scale=float(ev.noise_scale), seed=int(cfg.seed), device=str(cfg.device))
+    result = evaluate(policy, task, starts, tuple(float(t) for t in ev.time_limits), device=str(cfg.device),
+                      record_worlds=int(ev.record_worlds), progress=bool(cfg.progress), clip_wrench=bool(ev.clip_wrench))
+    limit = max(result.limits)
+    summaries = {f"{lim:g}s": result.summary(lim) for lim in result.limits}
+    rows = result.rows()
+    write_csv(out_dir / "rollouts.csv", list(rows[0]), [list(r.values()) for r in rows])
+    plot_boxplots({cfg.task.name: result}, limit, str(out_dir / "boxplot.png"))
+    plot_distance(result, out_dir / "distance.png")
+    rrd = None
+    if result.trajectory.shape[1] > 0:
+        rrd = record_batch(str(out_dir / "rollouts.rrd"), task, result.trajectory, result.frame_dt)
+    top = summaries[f"{limit:g}s"]
+    results = {
+        "task": cfg.task.name,
+        "rollouts": result.rollouts,
+        "success_rate": top["success_rate"],
+        "median_time_s": top["median_time_s"],
+        "wall_s": result.wall_s,
+        "rollouts_per_s": result.rollouts / result.wall_s,
+        "simulated_s_per_wall_s": result.rollouts * limit / result.wall_s,
+        "starts": str(ev.starts),
+        "checkpoint": str(checkpoint),
+        "mode": str(ev.mode),
+        "hold": policy.hold,
+        "limits": summaries,
+        "train": train_results,
+        "rollouts_csv": str(out_dir / "rollouts.csv"),
+        "boxplot_png": str(out_dir / "boxplot.png"),
+        "distance_png": str(out_dir / "distance.png"),
+        "rrd": rrd,
+    }
+    return results
