@@ -23,6 +23,7 @@ eval:
   noise_scale: 0.5
   record_worlds: 16    # rollouts written to rollouts.rrd
   clip_wrench: true    # bound |f| and |tau| to the task's teach-device limits (section 3.2.3)
+  variants: []         # more evaluations of the same model, e.g. [{name: fixed, starts: fixed, rollouts: 30}, {name: s1, strength: 1.0}]
 
 hydra:
   run:

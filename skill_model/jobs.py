@@ -110,19 +110,38 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
     return results
 
 
-def _starts(cfg: DictConfig, task) -> torch.Tensor:
-    n = int(cfg.eval.rollouts)
-    if cfg.eval.starts == "fixed":
+def _starts(task, kind: str, n: int, seed: int) -> torch.Tensor:
+    if kind == "fixed":
         return fixed_start(task).expand(n, 7).clone()
-    if cfg.eval.starts == "mixed":
-        return heldout_starts(task, n, int(cfg.seed))
-    raise ValueError(f"eval.starts must be 'mixed' or 'fixed', got {cfg.eval.starts!r}")
+    if kind == "mixed":
+        return heldout_starts(task, n, seed)
+    raise ValueError(f"eval.starts must be 'mixed' or 'fixed', got {kind!r}")
+
+
+def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: float, record_worlds: int):
+    """One closed-loop evaluation of ``model`` from ``starts`` at output ``strength`` (cfg.eval's other settings)."""
+    ev = cfg.eval
+    hold = int(ev.hold) if ev.hold is not None else int(model.config.stride)
+    policy = SkillPolicy(model, num_worlds=min(int(ev.batch), len(starts)), mode=str(ev.mode), hold=hold,
+                         strength=strength, noise_scale=float(ev.noise_scale), seed=int(cfg.seed),
+                         device=str(cfg.device))
+    result = evaluate(policy, task, starts, tuple(float(t) for t in ev.time_limits), device=str(cfg.device),
+                      record_worlds=record_worlds, progress=bool(cfg.progress), clip_wrench=bool(ev.clip_wrench))
+    return policy, result
+
+
+def _write_rollouts(result, path: Path) -> None:
+    rows = result.rows()
+    write_csv(path, list(rows[0]), [list(r.values()) for r in rows])
 
 
 def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     """Evaluate ``cfg.checkpoint`` (or train it first, ``cfg.train_first``) in closed loop; returns results.json's dict.
 
-    Writes rollouts.csv, boxplot.png, distance.png and rollouts.rrd into ``out_dir``.
+    Writes rollouts.csv, boxplot.png, distance.png and rollouts.rrd into ``out_dir``. Each entry of
+    ``cfg.eval.variants`` (``{name, starts, rollouts, strength}``, any but ``name`` optional) evaluates the
+    same model once more, e.g. from the thesis' fixed start or at strength 1.0: rollouts_<name>.csv and
+    ``results["variants"][name]``.
     """
     torch.set_num_threads(int(cfg.threads))
     train_results = None
@@ -136,20 +155,23 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         raise FileNotFoundError(f"checkpoint {checkpoint} does not exist (pass the checkpoint.pt of a train_skill run)")
     task = make_task(cfg.task.name, **OmegaConf.to_container(cfg.task.kwargs))
     ev = cfg.eval
-    starts = _starts(cfg, task)
-    batch = min(int(ev.batch), len(starts))
+    starts = _starts(task, str(ev.starts), int(ev.rollouts), int(cfg.seed))
     model = load_skill_model(checkpoint, str(cfg.device))
-    hold = int(ev.hold) if ev.hold is not None else int(model.config.stride)
-    policy = SkillPolicy(model, num_worlds=batch, mode=str(ev.mode), hold=hold, strength=float(ev.strength),
-                         noise_scale=float(ev.noise_scale), seed=int(cfg.seed), device=str(cfg.device))
-    result = evaluate(policy, task, starts, tuple(float(t) for t in ev.time_limits), device=str(cfg.device),
-                      record_worlds=int(ev.record_worlds), progress=bool(cfg.progress), clip_wrench=bool(ev.clip_wrench))
+    policy, result = _rollouts(cfg, model, task, starts, float(ev.strength), int(ev.record_worlds))
     limit = max(result.limits)
     summaries = {f"{lim:g}s": result.summary(lim) for lim in result.limits}
-    rows = result.rows()
-    write_csv(out_dir / "rollouts.csv", list(rows[0]), [list(r.values()) for r in rows])
+    _write_rollouts(result, out_dir / "rollouts.csv")
     plot_boxplots({cfg.task.name: result}, limit, str(out_dir / "boxplot.png"))
     plot_distance(result, out_dir / "distance.png")
+    variants = {}
+    for v in ev.get("variants") or []:
+        v_starts = _starts(task, str(v.get("starts", ev.starts)), int(v.get("rollouts", ev.rollouts)), int(cfg.seed))
+        v_strength = float(v.get("strength", ev.strength))
+        _, v_result = _rollouts(cfg, model, task, v_starts, v_strength, 0)
+        _write_rollouts(v_result, out_dir / f"rollouts_{v.name}.csv")
+        variants[str(v.name)] = {"starts": str(v.get("starts", ev.starts)), "rollouts": v_result.rollouts,
+                                 "strength": v_strength, "rollouts_csv": str(out_dir / f"rollouts_{v.name}.csv"),
+                                 "limits": {f"{lim:g}s": v_result.summary(lim) for lim in v_result.limits}}
     rrd = None
     if result.trajectory.shape[1] > 0:
         rrd = record_batch(str(out_dir / "rollouts.rrd"), task, result.trajectory, result.frame_dt)
@@ -166,7 +188,9 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         "checkpoint": str(checkpoint),
         "mode": str(ev.mode),
         "hold": policy.hold,
+        "strength": float(ev.strength),
         "limits": summaries,
+        "variants": variants,
         "train": train_results,
         "rollouts_csv": str(out_dir / "rollouts.csv"),
         "boxplot_png": str(out_dir / "boxplot.png"),
