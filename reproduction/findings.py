@@ -1,0 +1,478 @@
+"""The thesis' chapter-5 findings, what this code measures for each, and a verdict.
+
+Each ``check_*`` reads the finished jobs' files (results.json, rollouts.csv, curve.csv) below a
+reproduction folder and returns :class:`Finding` s: the thesis' statement, ours with 95 % intervals
+(:func:`reproduction.stats.bootstrap_rate` over starts and training seeds), and a verdict:
+
+- ``holds``: every part of the statement is supported (intervals separated where it claims a difference),
+- ``partly``: some parts are, ``does not``: none is,
+- ``inconclusive``: nothing succeeded at this size, so success comparisons say nothing,
+- ``not run``: the job's files are missing (or it failed).
+
+The rule behind every verdict is written next to it in ``evidence``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from reproduction.plan import CONTROLLERS, EXPERIMENTS, STUDIES, SWEEPS, dataset_path
+from reproduction.stats import Rate, bootstrap_rate, spearman
+
+VERDICTS = ("holds", "partly", "does not", "inconclusive", "not run")
+
+
+@dataclass
+class Finding:
+    """One row of the results table."""
+
+    key: str
+    section: str
+    figure: str
+    thesis: str
+    ours: str = "—"
+    verdict: str = "not run"
+    evidence: str = ""
+    figures: list[Path] = field(default_factory=list)
+
+
+@dataclass
+class SweepJob:
+    """One trained-and-evaluated model of a section-5.1 sweep."""
+
+    value: str
+    seed: int
+    best_loss: float
+    curve: list[dict]
+    success: dict[str, np.ndarray]  # limit ("12s") -> (R,) bool, the reported mixed starts
+    variants: dict[str, dict[str, np.ndarray]]  # variant name -> limit -> (R,) bool
+
+
+def _read_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _overrides(job_dir: Path) -> dict[str, str]:
+    path = job_dir / ".hydra" / "overrides.yaml"
+    out = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            line = line.strip()
+            if line.startswith("- ") and "=" in line:
+                k, v = line[2:].split("=", 1)
+                out[k.lstrip("+~")] = v.strip().strip("'\"")
+    return out
+
+
+def _successes(rows: list[dict]) -> dict[str, np.ndarray]:
+    limits = [k[len("success_"):] for k in rows[0] if k.startswith("success_")] if rows else []
+    return {lim: np.array([r[f"success_{lim}"] == "True" for r in rows]) for lim in limits}
+
+
+def load_sweep(sweep_dir: Path, key: str) -> list[SweepJob]:
+    """Every finished job of a sweep folder, with the value of the swept ``key`` and its seed."""
+    jobs = []
+    for res in sorted(sweep_dir.glob("*/results.json")):
+        d = res.parent
+        results = json.loads(res.read_text())
+        if results.get("train") is None or not (d / "rollouts.csv").is_file():
+            continue
+        ov = _overrides(d)
+        variants = {name: _successes(_read_csv(Path(v["rollouts_csv"]).parent / Path(v["rollouts_csv"]).name))
+                    for name, v in (results.get("variants") or {}).items()
+                    if (d / Path(v["rollouts_csv"]).name).is_file()}
+        jobs.append(SweepJob(ov.get(key, "?"), int(ov.get("seed", results.get("seed", 0)) or 0),
+                             float(results["train"]["best_eval_loss"]), _read_csv(d / "curve.csv"),
+                             _successes(_read_csv(d / "rollouts.csv")), variants))
+    return jobs
+
+
+def _by_value(jobs: Sequence[SweepJob]) -> dict[str, list[SweepJob]]:
+    out: dict[str, list[SweepJob]] = defaultdict(list)
+    for j in jobs:
+        out[j.value].append(j)
+    return dict(out)
+
+
+def _rate(jobs: Sequence[SweepJob], limit: str, variant: str | None = None) -> Rate:
+    return bootstrap_rate([(j.success if variant is None else j.variants.get(variant, {})).get(limit, np.array([]))
+                           for j in jobs])
+
+
+def _loss(jobs: Sequence[SweepJob]) -> float:
+    return float(np.mean([j.best_loss for j in jobs]))
+
+
+def _limits(jobs: Sequence[SweepJob]) -> tuple[str, str]:
+    lims = sorted({lim for j in jobs for lim in j.success}, key=lambda s: float(s[:-1]))
+    return lims[0], lims[-1]
+
+
+def _verdict(parts: Sequence[bool]) -> str:
+    return "holds" if all(parts) else ("partly" if any(parts) else "does not")
+
+
+def _rates_text(rates: dict[str, Rate], label: str) -> str:
+    return "; ".join(f"{label}={v}: {r}" for v, r in rates.items())
+
+
+def _success_finding(f: Finding, rates: dict[str, Rate], parts: dict[str, bool], rule: str) -> Finding:
+    f.ours = _rates_text(rates, f.key.split(":")[0].split("_")[0])
+    if max(r.value for r in rates.values()) == 0.0:
+        f.verdict, f.evidence = "inconclusive", "no model succeeded at this size. Rule: " + rule
+    else:
+        f.verdict = _verdict(list(parts.values()))
+        f.evidence = "; ".join(f"{k}: {'yes' if v else 'no'}" for k, v in parts.items()) + ". Rule: " + rule
+    return f
+
+
+def _order(values: Sequence[str], key: str) -> list[str]:
+    order = {"skill.features": ["x", "x_dot", "x,x_dot", "x,x_dot,f_h"],
+             "train_mask": ["q0_q1", "q1_q2", "q2_q3", "q3_inf", "train"],
+             "skill": ["lstm_mdn", "lstm_mse", "mlp_mdn", "gru_mdn"]}.get(key)
+    if order:
+        return [v for v in order if v in values] + [v for v in values if v not in order]
+    return sorted(values, key=float)
+
+
+def check_sweeps(root: Path, family: str) -> list[Finding]:
+    """Section 5.1 (Fig. 5.4-5.7 and the baselines) for the sweeps of operator ``family``."""
+    out = []
+    tag = f" ({family} operators)"
+    for name, (key, figure) in SWEEPS.items():
+        sweep_dir = root / "5.1" / f"sweep_{name}_{family}"
+        groups = _by_value(load_sweep(sweep_dir, key)) if sweep_dir.is_dir() else {}
+        png = [sweep_dir / "sweep.png"] if (sweep_dir / "sweep.png").is_file() else []
+        values = _order(list(groups), key)
+        loss = {v: _loss(groups[v]) for v in values}
+        all_jobs = [j for v in values for j in groups[v]]
+        if name == "k":
+            f_loss = Finding(f"k_loss:{family}", "5.1.3", figure, "More mixture components lower the held-out loss, "
+                             "saturating after k = 8 (k = 1, 2 with 50·10³, 30·10³ parameters, the rest 15·10³)" + tag)
+            f_sim = Finding(f"k_sim:{family}", "5.1.3", figure, "k = 1 cannot assemble; only k > 1 succeed; k = 4 "
+                            "performs best (12 s, 20 rollouts from the fixed start)" + tag)
+            if len(values) >= 2:
+                ks = [float(v) for v in values]
+                upto8 = [v for v in values if float(v) <= 8]
+                rho = spearman([float(v) for v in upto8], [loss[v] for v in upto8])
+                drop = loss[values[0]] - loss[upto8[-1]]
+                after = [loss[v] for v in values if float(v) > 8]
+                saturates = bool(after) and abs(min(after) - loss[upto8[-1]]) < 0.25 * abs(drop)
+                f_loss.ours = ", ".join(f"k={v}: {loss[v]:.3f}" for v in values)
+                f_loss.verdict = _verdict([rho <= -0.8 and drop > 0, saturates])
+                f_loss.evidence = (f"Spearman(k≤8, loss) = {rho:.2f}; loss k={values[0]}→{upto8[-1]} falls by {drop:.3f}; "
+                                   f"beyond 8 it changes by {'—' if not after else f'{min(after) - loss[upto8[-1]]:.3f}'}. "
+                                   "Rule: falls (ρ ≤ −0.8) and saturates (change beyond 8 < 25 % of the fall).")
+                short, _ = _limits(all_jobs)
+                rates = {v: _rate(groups[v], short) for v in values}
+                best = max((v for v in values if float(v) > 1), key=lambda v: rates[v].value, default=None)
+                if "1" in rates and best is not None:
+                    parts = {"k = 1 below the best k > 1 (intervals apart)": rates["1"].high < rates[best].low,
+                             "k = 4 as good as the best (intervals overlap)": "4" in rates and rates["4"].overlaps(rates[best])}
+                    _success_finding(f_sim, rates, parts, f"success within {short} on the reported mixed starts.")
+                    if any(j.variants.get("fixed") for j in all_jobs):
+                        f_sim.evidence += " Fixed start: " + _rates_text(
+                            {v: _rate(groups[v], short, "fixed") for v in values}, "k") + "."
+                del ks
+            f_loss.figures = f_sim.figures = png
+            out += [f_loss, f_sim]
+        elif name == "memory":
+            f_loss = Finding(f"memory_loss:{family}", "5.1.4", figure,
+                             "Longer sequence memory N lowers the held-out loss; N = 500 lowest" + tag)
+            f_sim = Finding(f"memory_sim:{family}", "5.1.4", figure, "A minimal memory is needed to succeed; N = 500 "
+                            "performs best (12 s, 20 rollouts from the fixed start)" + tag)
+            if len(values) >= 2:
+                rho = spearman([float(v) for v in values], [loss[v] for v in values])
+                lowest = min(values, key=lambda v: loss[v])
+                f_loss.ours = ", ".join(f"N={v}: {loss[v]:.3f}" for v in values)
+                f_loss.verdict = _verdict([rho <= -0.7, lowest == values[-1]])
+                f_loss.evidence = (f"Spearman(N, loss) = {rho:.2f}; lowest at N = {lowest}. Rule: ρ ≤ −0.7 and the "
+                                   "longest N lowest.")
+                short, _ = _limits(all_jobs)
+                rates = {v: _rate(groups[v], short) for v in values}
+                best = max(values, key=lambda v: rates[v].value)
+                parts = {f"N = {values[0]} below the best (intervals apart)": rates[values[0]].high < rates[best].low,
+                         f"N = {values[-1]} as good as the best": rates[values[-1]].overlaps(rates[best])}
+                _success_finding(f_sim, rates, parts, f"success within {short} on the reported mixed starts.")
+            f_loss.figures = f_sim.figures = png
+            out += [f_loss, f_sim]
+        elif name == "features":
+            f_loss = Finding(f"features_loss:{family}", "5.1.5", figure, "With f_h in the input the held-out loss is "
+                             "far lower; x, ẋ and x+ẋ are alike" + tag)
+            f_sim = Finding(f"features_sim:{family}", "5.1.5", figure, "x alone is a good input, ẋ alone succeeds in "
+                            "56 %, x,ẋ,f_h is the most robust (20 s, 30 mixed starts)" + tag)
+            full = "x,x_dot,f_h"
+            if full in loss and len(values) >= 2:
+                others = [loss[v] for v in values if v != full]
+                gap, spread = min(others) - loss[full], max(others) - min(others)
+                f_loss.ours = ", ".join(f"{v}: {loss[v]:.3f}" for v in values)
+                f_loss.verdict = _verdict([gap > 0, gap > spread])
+                f_loss.evidence = (f"gap to the best reduced input {gap:.3f}, spread among them {spread:.3f}. "
+                                   "Rule: lower, and by more than the reduced inputs differ.")
+                _, long = _limits(all_jobs)
+                rates = {v: _rate(groups[v], long) for v in values}
+                best = max(values, key=lambda v: rates[v].value)
+                parts = {"x,ẋ,f_h as good as the best": rates[full].overlaps(rates[best]),
+                         "x alone succeeds": "x" in rates and rates["x"].value > 0,
+                         "ẋ alone succeeds": "x_dot" in rates and rates["x_dot"].value > 0}
+                _success_finding(f_sim, rates, parts, f"success within {long} on the reported mixed starts "
+                                 "(thesis ẋ alone: 56 %).")
+            f_loss.figures = f_sim.figures = png
+            out += [f_loss, f_sim]
+        elif name == "quality":
+            f_sim = Finding(f"quality_sim:{family}", "5.1.6", figure, "All demonstrations give the best skill; Q1→Q2 "
+                            "(25 % of the data) is about as good; Q3→∞ is degraded (12 s, 30 fixed-start trials)" + tag)
+            if "train" in values and len(values) >= 2:
+                short, _ = _limits(all_jobs)
+                rates = {v: _rate(groups[v], short) for v in values}
+                best = max(values, key=lambda v: rates[v].value)
+                parts = {"all data as good as the best": rates["train"].overlaps(rates[best]),
+                         "Q1→Q2 close to all data": "q1_q2" in rates and rates["q1_q2"].overlaps(rates["train"]),
+                         "Q3→∞ the worst": "q3_inf" in rates and rates["q3_inf"].value == min(r.value for r in rates.values())}
+                _success_finding(f_sim, rates, parts, f"success within {short} on the reported mixed starts.")
+            f_sim.figures = png
+            out.append(f_sim)
+        elif name == "baselines":
+            f_sim = Finding(f"baselines_sim:{family}", "3.3 / 5.1", figure, "A distribution (MDN) is needed, a mean-"
+                            "squared-error head cannot represent the strategies; sequence memory (LSTM) is needed" + tag)
+            if "lstm_mdn" in values and len(values) >= 2:
+                _, long = _limits(all_jobs)
+                rates = {v: _rate(groups[v], long) for v in values}
+                parts = {"LSTM-MSE below LSTM-MDN": "lstm_mse" in rates and rates["lstm_mse"].high < rates["lstm_mdn"].low,
+                         "memoryless MDN below LSTM-MDN": "mlp_mdn" in rates and rates["mlp_mdn"].high < rates["lstm_mdn"].low}
+                _success_finding(f_sim, rates, parts, f"success within {long} on the reported mixed starts.")
+            f_sim.figures = png
+            out.append(f_sim)
+    out.append(check_fidelity(root, family))
+    return out
+
+
+def check_fidelity(root: Path, family: str) -> Finding:
+    """The default skill (k = 4 of the k sweep) at strength 1.0 against its own demonstrators' speed."""
+    f = Finding(f"fidelity:{family}", "5.1", "—", "(a check of ours) the skill at strength 1.0 is as fast as its "
+                f"teachers: success within the longest limit vs the demonstrations finished by then ({family})")
+    jobs = [j for j in load_sweep(root / "5.1" / f"sweep_k_{family}", "skill.k") if j.value == "4"] \
+        if (root / "5.1" / f"sweep_k_{family}").is_dir() else []
+    ds = dataset_path(root, family)
+    if not jobs or not ds.is_file() or not any("strength_1" in j.variants for j in jobs):
+        return f
+    from warp_assembly.demos.dataset import load_demos
+
+    _, long = _limits(jobs)
+    durations = load_demos(ds).durations()
+    teachers = float(np.mean(durations <= float(long[:-1])))
+    s1, scaled = _rate(jobs, long, "strength_1"), _rate(jobs, long)
+    f.ours = f"strength 1.0: {s1}; default strength: {scaled}; demonstrators within {long}: {100 * teachers:.1f} %"
+    f.verdict = "inconclusive" if s1.value == 0 and teachers == 0 else ("holds" if s1.high >= teachers else "does not")
+    f.evidence = "Rule: the strength-1.0 interval reaches the demonstrators' fraction."
+    return f
+
+
+def _json(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def check_fdcc(root: Path) -> list[Finding]:
+    """Section 5.2: the mapping studies (Fig. 5.9-5.14) and the control experiments (Fig. 5.15-5.19)."""
+    out = []
+    res = {n: _json(root / "5.2" / n / "results.json") for n in [*STUDIES, *EXPERIMENTS]}
+    pngs = {n: sorted((root / "5.2" / n).glob("*.png")) for n in [*STUDIES, *EXPERIMENTS]}
+
+    f = Finding("heatmaps", "5.2.2", STUDIES["heatmaps"], "JI decouples exactly; JT's mapping depends strongly on the "
+                "configuration; FD approaches JI as γ grows")
+    if res["heatmaps"]:
+        parts, texts = [], []
+        for robot, r in res["heatmaps"]["robots"].items():
+            m = r["mappings"]
+            fd = sorted((float(k.split("=")[1]), v["mean_offdiag_std"]) for k, v in m.items() if k.startswith("FD γ="))
+            texts.append(f"{robot}: off-diagonal std JI {m['JI']['mean_offdiag_std']:.2g}, JT "
+                         f"{m['JT']['mean_offdiag_std']:.2g}, FD γ={fd[0][0]:g}…{fd[-1][0]:g}: {fd[0][1]:.2g}…{fd[-1][1]:.2g}")
+            parts += [m["JI"]["mean_offdiag_std"] < 1e-9, spearman([g for g, _ in fd], [s for _, s in fd]) < -0.8,
+                      fd[-1][1] < m["JT"]["mean_offdiag_std"]]
+        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
+        f.evidence = "Rule per robot: JI's std ≈ 0, FD's std falls with γ (ρ < −0.8) and ends below JT's."
+    f.figures = pngs["heatmaps"]
+    out.append(f)
+
+    f = Finding("singular_path", "5.2.3", STUDIES["singular_path"], "Between two singular configurations JI's σ_max "
+                "explodes, JT's σ_min degrades; FD keeps σ_max bounded while σ_min approaches JI's with γ")
+    if res["singular_path"]:
+        parts, texts = [], []
+        for robot, r in res["singular_path"]["robots"].items():
+            smax, smin = r["max_sigma_max_on_path"], r["median_sigma_min_on_path"]
+            fd = sorted((float(k.split("=")[1]), k) for k in smax if k.startswith("FD γ="))
+            fd_max = max(smax[k] for _, k in fd)
+            texts.append(f"{robot}: max σ_max JI {smax['JI']:.3g}, FD ≤ {fd_max:.3g}; median σ_min JT "
+                         f"{smin['JT']:.3g}, FD γ={fd[0][0]:g}…{fd[-1][0]:g}: {smin[fd[0][1]]:.3g}…{smin[fd[-1][1]]:.3g}, "
+                         f"JI {smin['JI']:.3g}")
+            parts += [smax["JI"] > 10 * fd_max, smin[fd[-1][1]] > smin[fd[0][1]], smin["JT"] < smin["JI"]]
+        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
+        f.evidence = "Rule per robot: JI's σ_max > 10× FD's largest; FD's σ_min rises with γ; JT's σ_min below JI's."
+    f.figures = pngs["singular_path"]
+    out.append(f)
+
+    f = Finding("conditioning", "5.2.4", STUDIES["conditioning"], "FD escapes ill-conditioning fast in γ (≈ 75); "
+                "DLS needs a low damping α to get there")
+    if res["conditioning"]:
+        texts, parts = [], []
+        for robot, r in res["conditioning"]["robots"].items():
+            texts.append(f"{robot}: median κ below {r['target_kappa']:g} from γ = {r['fd_first_gamma_below_target']}, "
+                         f"α = {r['dls_first_alpha_below_target']}")
+            parts.append(r["fd_first_gamma_below_target"] is not None and float(r["fd_first_gamma_below_target"]) <= 100)
+        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
+        f.evidence = "Rule per robot: FD reaches the target median κ by γ ≤ 100."
+    f.figures = pngs["conditioning"]
+    out.append(f)
+
+    f = Finding("near_singular", "5.2.5", STUDIES["near_singular"], "Near singularities FD's manipulability rises with "
+                "γ towards JI's while its instability stays bounded; DLS's instability explodes as it nears JI")
+    if res["near_singular"]:
+        texts, parts = [], []
+        for robot, r in res["near_singular"]["robots"].items():
+            fd = sorted((float(g), v) for g, v in r["fd"].items())
+            dls = sorted((float(a), v) for a, v in r["dls"].items())
+            fd_inst = max(v["rel_instability_median"] for _, v in fd)
+            texts.append(f"{robot}: FD rel. manipulability {fd[0][1]['rel_manipulability_median']:.2g}→"
+                         f"{fd[-1][1]['rel_manipulability_median']:.2g} (γ {fd[0][0]:g}→{fd[-1][0]:g}), max rel. "
+                         f"instability {fd_inst:.3g}; DLS at α = {dls[0][0]:g}: {dls[0][1]['rel_instability_median']:.3g}")
+            parts += [fd[-1][1]["rel_manipulability_median"] > fd[0][1]["rel_manipulability_median"],
+                      dls[0][1]["rel_instability_median"] > 10 * fd_inst]
+        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
+        f.evidence = "Rule per robot: FD's manipulability rises with γ; DLS's instability at its smallest α > 10× FD's largest."
+    f.figures = pngs["near_singular"]
+    out.append(f)
+
+    f = Finding("timing", "5.2.6", STUDIES["timing"], "The FD mapping ranks in the middle of the usual methods and "
+                "takes a few µs (one robot, i7-4900MQ)")
+    if res["timing"]:
+        texts, parts = [], []
+        for robot, r in res["timing"]["robots"].items():
+            t = r["median_us_per_config_batched"]
+            fd = min(v for k, v in t.items() if k.startswith("FD"))
+            texts.append(f"{robot}: batched µs/config " + ", ".join(f"{k} {v:.3g}" for k, v in t.items()))
+            parts.append(fd < max(v for k, v in t.items() if not k.startswith("FD")))
+        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
+        f.evidence = "Rule per robot: the fastest FD variant is faster than the slowest other method (not last)."
+    f.figures = pngs["timing"]
+    out.append(f)
+
+    f = Finding("fig5_15", "5.2.7", EXPERIMENTS["fig5_15_waypoints"], "FD follows straight lines between waypoints; "
+                "JT deviates from them")
+    r = res["fig5_15_waypoints"]
+    if r:
+        fd, jt = r["fd"]["max_path_deviation_m"], r["jt"]["max_path_deviation_m"]
+        f.ours = f"max deviation FD {1e3 * fd:.2f} mm, JT {1e3 * jt:.2f} mm"
+        f.verdict = "holds" if fd < 0.5 * jt else "does not"
+        f.evidence = "Rule: FD's deviation below half of JT's."
+    f.figures = pngs["fig5_15_waypoints"]
+    out.append(f)
+
+    f = Finding("fig5_16", "5.2.7", EXPERIMENTS["fig5_16_tracking"], "The tracking error of a moving target falls as "
+                "K_P grows")
+    r = res["fig5_16_tracking"]
+    if r:
+        gains = sorted((float(k.split("=")[1]), v["rms_translation_m"]) for k, v in r.items() if k.startswith("k_p="))
+        f.ours = ", ".join(f"K_P={g:g}: {1e3 * e:.3g} mm" for g, e in gains)
+        f.verdict = "holds" if all(b < a for (_, a), (_, b) in zip(gains, gains[1:])) else "does not"
+        f.evidence = "Rule: RMS translation error strictly falling with K_P."
+    f.figures = pngs["fig5_16_tracking"]
+    out.append(f)
+
+    f = Finding("fig5_17", "5.2.7", EXPERIMENTS["fig5_17_singularity"], "Pulled into a singularity FD's joint "
+                "commands stay smooth like DLS's, JI's spike")
+    r = res["fig5_17_singularity"]
+    if r:
+        ch = {m: r[m]["peak_velocity_change_per_cycle_rad_s"] for m in ("fd", "dls", "ji")}
+        f.ours = ", ".join(f"{m.upper()} {v:.3g} rad/s per cycle" for m, v in ch.items())
+        f.verdict = _verdict([ch["ji"] > 3 * ch["fd"], ch["fd"] < 3 * ch["dls"]])
+        f.evidence = "Rule: JI's largest per-cycle velocity change > 3× FD's, FD's < 3× DLS's."
+    f.figures = pngs["fig5_17_singularity"]
+    out.append(f)
+
+    f = Finding("fig5_18", "5.2.8", EXPERIMENTS["fig5_18_sliding"], "Force control holds 20 N while sliding along a "
+                "surface, friction as expected")
+    r = res["fig5_18_sliding"]
+    if r and "sliding_fz_mean_N" in r:
+        f.ours = (f"f_z {r['sliding_fz_mean_N']:.2f} ± {r['sliding_fz_std_N']:.2f} N while sliding, |f_x|/f_z "
+                  f"{r['friction_ratio_fx_over_fz']:.3f}, slid {r['slide_distance_m']:.2f} m")
+        f.verdict = "holds" if abs(r["sliding_fz_mean_N"] - 20.0) < 1.0 and r["slide_distance_m"] > 0.05 else "does not"
+        f.evidence = "Rule: mean sliding f_z within 20 ± 1 N over a slide of > 5 cm."
+    elif r:
+        f.verdict, f.evidence = "inconclusive", "the smoke size stops before contact"
+    f.figures = pngs["fig5_18_sliding"]
+    out.append(f)
+
+    f = Finding("fig5_19", "5.2.9", EXPERIMENTS["fig5_19_compliance"], "Compliance control yields the displacement "
+                "F / K of a virtual spring to a person's push")
+    r = res["fig5_19_compliance"]
+    if r and r["pushes"]:
+        errs = [abs(abs(p["displacement_m"]) - abs(p["expected_F_over_K_m"])) / abs(p["expected_F_over_K_m"])
+                for p in r["pushes"]]
+        f.ours = ", ".join(f"{p['axis']}: {1e3 * p['displacement_m']:.2f} mm (F/K {1e3 * p['expected_F_over_K_m']:.2f})"
+                           for p in r["pushes"])
+        f.verdict = "holds" if max(errs) < 0.02 else "does not"
+        f.evidence = f"largest relative error {100 * max(errs):.2f} %. Rule: every push within 2 % of F/K."
+    elif r:
+        f.verdict, f.evidence = "inconclusive", "the smoke size runs no push"
+    f.figures = pngs["fig5_19_compliance"]
+    out.append(f)
+
+    f = Finding("stability_map", "5.2.8", EXPERIMENTS["stability_map"], "(ours) the largest stable force gain follows "
+                "the linear theory K_P,max = 1/(k dt² Λ⁻¹_zz) at every rate")
+    r = res["stability_map"]
+    if r:
+        ratios = {k: v["median_ratio_to_theory"] for k, v in r.items() if isinstance(v, dict) and "median_ratio_to_theory" in v}
+        f.ours = ", ".join(f"{k}: {v:.2f}" for k, v in ratios.items()) + " (simulated / theory, median over stiffness)"
+        ok = [v is not None and 0.5 <= v <= 1.05 for v in ratios.values()]
+        f.verdict = _verdict(ok) if ok else "not run"
+        f.evidence = "Rule: the median ratio within [0.5, 1.05] at each rate."
+    f.figures = pngs["stability_map"]
+    out.append(f)
+    return out
+
+
+def check_controllers(root: Path) -> list[Finding]:
+    """Section 5.3: the skill controllers on simulated arms."""
+    out = []
+    for name, (task, figure) in CONTROLLERS.items():
+        job = root / "5.3" / name
+        r = _json(job / "results.json")
+        if name == "satellite":
+            f = Finding("controller_satellite", "5.3.1", figure, "The satellite skill on the robot: 75 % of 100 trials "
+                        "with goal errors up to 5 cm and 10°")
+        else:
+            f = Finding("controller_toy_brick", "5.3.2", figure, "The toy skill assembles on the robot, slowed down in "
+                        "time and intensity for contact stability (qualitative)")
+        if r:
+            rows = _read_csv(job / "trials.csv")
+            success = np.array([math.isfinite(float(x["time_to_success_s"])) for x in rows])
+            rate = bootstrap_rate([success])
+            free = r.get("free_part_success_rate")
+            f.ours = (f"{rate} of {r['trials']} trials on the {r['robot']} within {r['time_limit_s']:g} s "
+                      f"(free part on the same starts: {'—' if free is None else f'{100 * free:.1f} %'})")
+            if name == "satellite":
+                f.verdict = "inconclusive" if rate.value == 0 else ("holds" if rate.high >= 0.75 else "does not")
+                f.evidence = "Rule: the interval reaches 75 %."
+            else:
+                f.verdict = "inconclusive" if rate.value == 0 else "holds"
+                f.evidence = "Rule: assembles at all (the thesis gives no rate)."
+            f.figures = [p for p in (job / "traces.png", job / "distance.png") if p.is_file()]
+        out.append(f)
+    return out
+
+
+def all_findings(root: Path, families: Sequence[str]) -> list[Finding]:
+    """Every finding of chapter 5 for a reproduction folder, in thesis order."""
+    out = []
+    for family in families:
+        out += check_sweeps(root, family)
+    return out + check_fdcc(root) + check_controllers(root)

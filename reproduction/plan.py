@@ -1,0 +1,148 @@
+"""The jobs that regenerate chapter 5 at one size, each a script run into its own folder.
+
+A size (``configs/reproduce.yaml``: ``sizes.smoke | reduced | full``) says how many demonstrations,
+training iterations, seeds, starts and trials; :func:`make_plan` turns it into :class:`Job` s whose
+command lines are the documented ones with the size's overrides. Every job writes only into
+``out/<section>/<name>``, and a job whose marker file is there is done (a relaunch skips it).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: section-5.1 sweeps: config name, swept key, thesis figure
+SWEEPS = {
+    "k": ("skill.k", "Fig. 5.4"),
+    "memory": ("train.memory", "Fig. 5.5"),
+    "features": ("skill.features", "Fig. 5.6"),
+    "quality": ("train_mask", "Fig. 5.7"),
+    "baselines": ("skill", "section 3.3"),
+}
+#: section-5.2 studies: script stem and thesis figure
+STUDIES = {
+    "heatmaps": "Fig. 5.9", "singular_path": "Fig. 5.10", "conditioning": "Fig. 5.11",
+    "near_singular": "Fig. 5.12-5.13", "timing": "Fig. 5.14",
+}
+#: section-5.2 experiments: script stem and thesis figure
+EXPERIMENTS = {
+    "fig5_15_waypoints": "Fig. 5.15", "fig5_16_tracking": "Fig. 5.16", "fig5_17_singularity": "Fig. 5.17",
+    "fig5_18_sliding": "Fig. 5.18", "fig5_19_compliance": "Fig. 5.19", "stability_map": "stability map",
+}
+#: section-5.3 skill controllers: job name, eval_skill_controller task, thesis figure
+CONTROLLERS = {"toy_brick": ("toy_brick", "Fig. 5.23-5.24"), "satellite": ("satellite_cube_uncertain", "Fig. 5.21-5.22")}
+
+
+@dataclass(frozen=True)
+class Job:
+    """One script run: ``argv`` (script path first) into ``out``; finished when ``out/marker`` exists."""
+
+    name: str
+    section: str
+    figure: str
+    argv: tuple[str, ...]
+    out: Path
+    marker: str = "results.json"
+
+    @property
+    def done(self) -> bool:
+        return (self.out / self.marker).is_file()
+
+    def command(self) -> list[str]:
+        """The command line, run from the repository root."""
+        return [sys.executable, *self.argv]
+
+
+def _overrides(prefix: str, values: Mapping) -> list[str]:
+    out = []
+    for k, v in values.items():
+        key = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, Mapping) and v:
+            out += _overrides(key, v)
+        else:
+            out.append(f"{key}={_hydra_value(v)}")
+    return out
+
+
+def _hydra_value(v) -> str:
+    if isinstance(v, bool):
+        return str(v).lower()
+    if v is None:
+        return "null"
+    if isinstance(v, Mapping):
+        return "{}" if not v else "{" + ",".join(f"{k}:{_hydra_value(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(_hydra_value(x) for x in v) + "]"
+    return str(v)
+
+
+def _sweep_values(values: Sequence) -> str:
+    """A Hydra sweep list ``a,b,"c,d"`` (values holding a comma are quoted)."""
+    return ",".join(f'"{v}"' if "," in str(v) else str(v) for v in values)
+
+
+def dataset_path(out: Path, family: str) -> Path:
+    """Where the size's demonstrations of operator ``family`` go."""
+    return out / "data" / f"demos_toy_brick_{family}.hdf5"
+
+
+def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 2, threads: int = 1) -> list[Job]:
+    """All jobs of ``size`` (one entry of ``configs/reproduce.yaml``'s ``sizes``) writing below ``out``.
+
+    Order: datasets, the section-5.1 sweeps (Hydra multiruns on ``launcher`` with ``n_jobs`` side by
+    side, then one gather job each), the section-5.2 studies and experiments, the section-5.3 controllers.
+    """
+    out = Path(out)
+    jobs: list[Job] = []
+    common = ["progress=false"]
+    for family, n in size["demos"].items():
+        if not n:
+            continue
+        rec = size["record"]
+        jobs.append(Job(f"demos_{family}", "data", "Fig. 5.1", (
+            "scripts/record_demos.py", "task=toy_brick", f"operator={family}", f"num_demos={n}",
+            f"num_worlds={rec['num_worlds']}", f"num_operators={rec['num_operators']}",
+            f"max_duration_s={rec['max_duration_s']}", f"seed={rec.get('seed', 0)}",
+            f"dataset={dataset_path(out, family)}", *common, f"hydra.run.dir={out / 'data' / family}"),
+            out / "data" / family))
+    sizing = [*_overrides("train", size["train"]), *_overrides("skill", size.get("skill") or {}),
+              *_overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"})]
+    variants = size["eval"].get("variants") or []
+    if variants:
+        sizing.append("eval.variants=" + _hydra_value(list(variants)))
+    launch = [f"hydra/launcher={launcher}"]
+    if launcher == "joblib":
+        launch.append(f"hydra.launcher.n_jobs={n_jobs}")
+    for family in size["sweep_families"]:
+        for name, values in size["sweeps"].items():
+            key, figure = SWEEPS[name]
+            sweep_dir = out / "5.1" / f"sweep_{name}_{family}"
+            jobs.append(Job(f"sweep_{name}_{family}", "5.1", figure, (
+                "scripts/eval_skill.py", "--config-name", f"sweep/{name}", f"dataset={dataset_path(out, family)}",
+                f"{key}={_sweep_values(values)}", f"seed={_sweep_values(size['seeds'])}", f"threads={threads}",
+                *sizing, *launch, f"hydra.sweep.dir={sweep_dir}"), sweep_dir, marker="sweep.csv"))
+    study_suffix = "_smoke" if size["studies"] == "smoke" else ""
+    for name, figure in STUDIES.items():
+        job_out = out / "5.2" / name
+        jobs.append(Job(name, "5.2", figure, (f"scripts/study_{name}.py", "--config-name",
+                                              f"study_{name}{study_suffix}", f"hydra.run.dir={job_out}"), job_out))
+    for name, figure in EXPERIMENTS.items():
+        job_out = out / "5.2" / name
+        smoke = ["smoke=true"] if size["experiments"] == "smoke" else []
+        jobs.append(Job(name, "5.2", figure, (f"scripts/exp_{name}.py", *smoke, f"hydra.run.dir={job_out}"), job_out))
+    ctl = size["controller"]
+    for name, (task, figure) in CONTROLLERS.items():
+        job_out = out / "5.3" / name
+        jobs.append(Job(f"controller_{name}", "5.3", figure, (
+            "scripts/eval_skill_controller.py", f"task={task}", f"trials={ctl['trials']}", f"batch={ctl['batch']}",
+            f"time_limit={ctl['time_limit']}", f"threads={threads}", *common, f"hydra.run.dir={job_out}"), job_out))
+    return jobs
+
+
+def gather_command(job: Job, limit_s: float) -> list[str]:
+    """The command that writes a finished sweep's ``sweep.csv``/``sweep.png`` (``scripts/plot_sweep.py``)."""
+    return [sys.executable, "scripts/plot_sweep.py", str(job.out), "--limit", f"{limit_s:g}"]
