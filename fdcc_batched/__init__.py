@@ -4,7 +4,8 @@ virtual dynamics, IK mappings and the mapping studies. See docs/fdcc.md."""
 from .mappings import BoundMapping, Mapping, make_mapping
 from .robot import SHIPPED_ROBOTS, Kinematics, Robot, load_robot
 from .urdf import ChainSpec, URDFError, parse_urdf, parse_urdf_file
-from .virtual_model import BodyInertias, VirtualModel, crba, solve_spd, virtual_body_inertias
+from .spd import solve_spd
+from .virtual_model import BodyInertias, VirtualModel, crba, virtual_body_inertias
 
 __all__ = [
     "BodyInertias", "BoundMapping", "ChainSpec", "Kinematics", "Mapping", "Robot", "SHIPPED_ROBOTS",

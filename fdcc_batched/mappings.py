@@ -21,7 +21,8 @@ from dataclasses import dataclass, fields
 
 import torch
 
-from .virtual_model import VirtualModel, solve_spd
+from .spd import solve_spd
+from .virtual_model import VirtualModel
 
 
 class Mapping:

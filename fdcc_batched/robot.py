@@ -11,7 +11,8 @@ import pytorch_kinematics as pk
 
 from .pk_chain import build_serial_chain
 from .urdf import ChainSpec, parse_urdf_file
-from .virtual_model import VirtualModel, crba, solve_spd, virtual_body_inertias
+from .spd import solve_spd
+from .virtual_model import VirtualModel, crba, virtual_body_inertias
 
 ROBOT_DIR = Path(__file__).parent / "robots"
 # name → (URDF file in fdcc_batched/robots, default end-effector link)

@@ -106,25 +106,3 @@ def crba(R: torch.Tensor, p: torch.Tensor, z: torch.Tensor, bodies: BodyInertias
     G = torch.einsum("bik,bjk->bij", z, L) + torch.einsum("bik,bjk->bij", v, P)
     upper = torch.triu(torch.ones(G.shape[-1], G.shape[-1], dtype=torch.bool, device=G.device))
     return torch.where(upper, G, G.transpose(-1, -2))
-
-
-def solve_spd(H: torch.Tensor, rhs: torch.Tensor) -> torch.Tensor:
-    """Solve ``H x = rhs`` for SPD ``H`` ``(B, n, n)`` by a batched Cholesky factorisation (differentiable).
-
-    Args:
-        H: ``(B, n, n)`` symmetric positive definite.
-        rhs: ``(B, n)`` or ``(B, n, k)``.
-
-    Returns:
-        ``x`` with the shape of ``rhs``.
-
-    Raises:
-        ValueError: ``H`` is not positive definite for some batch element.
-    """
-    L, info = torch.linalg.cholesky_ex(H)
-    if bool((info != 0).any()):
-        bad = int(torch.nonzero(info)[0, 0])
-        raise ValueError(f"H is not positive definite (first failing batch index {bad})")
-    vec = rhs.ndim == H.ndim - 1
-    x = torch.cholesky_solve(rhs[..., None] if vec else rhs, L)
-    return x[..., 0] if vec else x

@@ -11,12 +11,15 @@ per ``n`` (:func:`chain_funcs`). Everything is float64.
 
 import functools
 from types import SimpleNamespace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
 
-from .robot import Robot
 from .virtual_model import BodyInertias
+
+if TYPE_CHECKING:  # robot.py imports this module (through spd.py) at load time
+    from .robot import Robot
 
 f64 = wp.float64
 
@@ -37,7 +40,7 @@ class ChainData:
     inertia: wp.array(dtype=wp.mat33d)
 
 
-def chain_data(robot: Robot, bodies: BodyInertias, device: str) -> ChainData:
+def chain_data(robot: "Robot", bodies: BodyInertias, device: str) -> ChainData:
     """:class:`ChainData` of ``robot``'s chain with the inertias ``bodies``, on the Warp ``device``."""
     spec = robot.spec
     c = ChainData()

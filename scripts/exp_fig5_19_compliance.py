@@ -23,7 +23,7 @@ from assembly_common.results import write_columns_csv, write_json  # noqa: E402
 from fdcc_batched import load_robot  # noqa: E402
 from fdcc_batched.control import FDCC, compliance_control  # noqa: E402
 from fdcc_batched.plant import PlantConfig, ServoConfig, SimulatedArm, trapezoid  # noqa: E402
-from fdcc_batched.plant.loop import run_closed_loop  # noqa: E402
+from fdcc_batched.closed_loop import run_closed_loop  # noqa: E402
 
 
 @hydra.main(config_path="../configs", config_name="control/fig5_19", version_base=None)

@@ -37,9 +37,9 @@ from assembly_common.pose import pose_from_matrix  # noqa: E402
 from assembly_common.results import write_columns_csv, write_json  # noqa: E402
 from fdcc_batched import load_robot  # noqa: E402
 from fdcc_batched.control import FDCC, free_force_control  # noqa: E402
-from fdcc_batched.control.chain import ChainModel  # noqa: E402
+from fdcc_batched.chain_model import ChainModel  # noqa: E402
 from fdcc_batched.plant import PlantConfig, ServoConfig, SimulatedArm, SurfaceConfig  # noqa: E402
-from fdcc_batched.plant.loop import run_closed_loop  # noqa: E402
+from fdcc_batched.closed_loop import run_closed_loop  # noqa: E402
 from fdcc_batched.plant.stability import CLASSES, classify, largest_stable, theory_gain_limit  # noqa: E402
 from fdcc_batched.virtual_model import VirtualModel  # noqa: E402
 

@@ -19,10 +19,10 @@ import torch
 import warp as wp
 
 from assembly_common.pose import matrix_from_pose, pose_from_matrix, quat_from_rotvec
-from fdcc_batched.control.chain import ChainModel
+from fdcc_batched.chain_model import ChainModel
 from fdcc_batched.control.config import motion_tracking
 from fdcc_batched.control.controller import FDCC
-from fdcc_batched.control.frames import wrench_to_sensor
+from fdcc_batched.frames import wrench_to_sensor
 from fdcc_batched.plant.arm import CONTROL_RATES_HZ
 from fdcc_batched.plant.servo import ServoConfig, ServoState, servo_init, servo_step
 from fdcc_batched.robot import Robot, load_robot

@@ -6,10 +6,9 @@ import pytest
 import torch
 
 from assembly_common.pose import quat_to_rotvec
-from fdcc_batched import load_robot
+from fdcc_batched import load_robot, solve_spd
 from fdcc_batched.control import FDCC, ControllerConfig, Status, motion_tracking, pose_error
-from fdcc_batched.control.frames import wrench_to_base, wrench_to_sensor
-from fdcc_batched.control.solve import spd_solve
+from fdcc_batched.frames import wrench_to_base, wrench_to_sensor
 from fdcc_batched.mappings import make_mapping
 
 F64 = torch.float64
@@ -153,18 +152,22 @@ def test_axis_angle_and_wrench_frames():
     torch.testing.assert_close(wrench_to_sensor(wrench_to_base(f_S, T, T_E_S, p), p, T, T_E_S), f_S)
 
 
-def test_warp_spd_solve_and_fd_mapping_agree():
+def test_solve_spd_backends_and_fd_mapping_agree():
     g = torch.Generator().manual_seed(2)
     A = torch.randn(64, 7, 7, generator=g, dtype=F64)
     H = A @ A.transpose(-1, -2) + 0.1 * torch.eye(7, dtype=F64)
     b = torch.randn(64, 7, generator=g, dtype=F64)
-    torch.testing.assert_close(spd_solve(H, b), torch.linalg.solve(H, b), rtol=1e-9, atol=1e-9)
-    with pytest.raises(ValueError, match="positive definite"):
-        spd_solve(-H, b)
+    torch.testing.assert_close(solve_spd(H, b, backend="warp"), torch.linalg.solve(H, b), rtol=1e-9, atol=1e-9)
+    torch.testing.assert_close(solve_spd(H, b, backend="warp"), solve_spd(H, b), rtol=1e-12, atol=1e-12)
+    for backend in ("warp", "torch"):
+        with pytest.raises(ValueError, match="positive definite"):
+            solve_spd(-H, b, backend=backend)
+    with pytest.raises(TypeError, match="float64"):
+        solve_spd(H.float(), b.float(), backend="warp")
     robot = load_robot("ur10")
     q = robot.sample_configurations(8, g)
     ctrl = FDCC(robot, ControllerConfig(K=0.0, gamma=50.0, net_force="force"))
     T, J, H = ctrl.chain(q)
     f = torch.randn(8, 6, generator=g, dtype=F64)
     ref = make_mapping("fd", gamma=50.0).joint_acceleration(J, f, H)
-    torch.testing.assert_close(spd_solve(H, (J.transpose(-1, -2) @ f[..., None])[..., 0]), ref)
+    torch.testing.assert_close(solve_spd(H, (J.transpose(-1, -2) @ f[..., None])[..., 0], backend="warp"), ref)

@@ -9,7 +9,7 @@ from assembly_common.pose import pose_from_matrix
 from fdcc_batched import load_robot
 from fdcc_batched.control import FDCC, compliance_control, free_force_control
 from fdcc_batched.plant import PlantConfig, ServoConfig, SimulatedArm, SurfaceConfig, ToolContact, trapezoid
-from fdcc_batched.plant.loop import run_closed_loop
+from fdcc_batched.closed_loop import run_closed_loop
 from fdcc_batched.plant.servo import servo_init, servo_step
 
 F64 = torch.float64

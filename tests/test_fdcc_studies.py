@@ -12,7 +12,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from fdcc_batched import load_robot
-from fdcc_batched.pso import PSOConfig, particle_swarm_minimize
+from fdcc_batched.studies.pso import PSOConfig, particle_swarm_minimize
 from fdcc_batched.studies import conditioning, heatmaps, near_singular, singular_path, timing
 from fdcc_batched.studies.common import det_manipulability, make_config
 

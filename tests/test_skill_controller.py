@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from fdcc_batched.control.frames import offset_jacobian
+from fdcc_batched.frames import offset_jacobian
 from fdcc_batched.plant.servo import ServoConfig
 from fdcc_batched.robot import load_robot
 from skill_controller import ArmHeldPlant, CellConfig, SensorConfig

@@ -16,15 +16,15 @@ import torch
 
 from assembly_common.pose import pose_from_matrix
 
+from ..chain_model import ChainModel
+from ..frames import controlled_frame, wrench_to_base
 from ..mappings import make_mapping
 from ..robot import Robot
+from ..spd import solve_spd
 from ..virtual_model import VirtualModel
-from .chain import ChainModel
 from .config import ControllerConfig
-from .frames import controlled_frame, wrench_to_base
 from .fused_cycle import FusedCycle, fused_available
 from .pose import pose_error
-from .solve import spd_solve
 from .validate import Status, check_shapes, input_status
 
 
@@ -208,7 +208,7 @@ class FDCC:
                 f_n = f_n + f_d - wrench_to_base(f_S, T_E, self._T_E_S, T[:, :3, 3]) + self._D * (x_dot_d - x_dot)
         f_c = self._K_P * f_n + self._K_D * (f_n - f_n_prev) / cfg.dt
         if cfg.mapping == "fd" and q.dtype == torch.float64:
-            q_ddot = spd_solve(H, (J.transpose(-1, -2) @ f_c[..., None])[..., 0])  # eq. 4.3
+            q_ddot = solve_spd(H, (J.transpose(-1, -2) @ f_c[..., None])[..., 0], backend="warp")  # eq. 4.3
         else:
             q_ddot = self.mapping.joint_acceleration(J, f_c, H)
         if cfg.nullspace_damping > 0 and q.shape[1] > 6:

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from ..control.chain import ChainModel
-from ..control.frames import wrench_to_sensor
+from ..chain_model import ChainModel
+from ..frames import wrench_to_sensor
 from ..robot import Robot
 from ..virtual_model import VirtualModel
 from .contact import SurfaceConfig, ToolContact

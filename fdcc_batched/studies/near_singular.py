@@ -16,7 +16,7 @@ from assembly_common.results import write_csv, write_json
 
 from ..fused import FusedFD
 from ..mappings import DampedLeastSquares, ForwardDynamics, JacobianInverse, JacobianTranspose
-from ..pso import PSOConfig, particle_swarm_minimize
+from .pso import PSOConfig, particle_swarm_minimize
 from ..robot import Robot, load_robot
 from ..virtual_model import VirtualModel
 from .common import JacobianInertiaCache, det_manipulability, extreme_singular_values

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import torch
 
-from ..fused import FusedFD
-from ..robot import Robot
-from ..virtual_model import VirtualModel
+from .fused import FusedFD
+from .robot import Robot
+from .virtual_model import VirtualModel
 
 
 class ChainModel:

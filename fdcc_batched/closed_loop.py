@@ -7,8 +7,8 @@ from collections.abc import Callable
 import torch
 from tqdm import tqdm
 
-from ..control.controller import FDCC
-from .arm import SimulatedArm
+from .control.controller import FDCC
+from .plant.arm import SimulatedArm
 
 LOG_FIELDS = ("q", "q_cmd", "q_dot_cmd", "x", "f", "f_contact", "gap", "status", "f_n")
 
