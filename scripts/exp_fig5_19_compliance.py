@@ -5,71 +5,18 @@ Writes results.json (steady displacement per push vs ``F / K``), compliance.csv 
     python scripts/exp_fig5_19_compliance.py [smoke=true]
 """
 
-from __future__ import annotations
-
-from pathlib import Path
-
 import hydra
-import matplotlib
-import numpy as np
-import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from assembly_common.results import write_columns_csv, write_json  # noqa: E402
-from fdcc_batched import load_robot  # noqa: E402
-from fdcc_batched.control import FDCC, compliance_control  # noqa: E402
-from fdcc_batched.plant import PlantConfig, ServoConfig, SimulatedArm, trapezoid  # noqa: E402
-from fdcc_batched.closed_loop import run_closed_loop  # noqa: E402
+from omegaconf import DictConfig, OmegaConf
 
 
 @hydra.main(config_path="../configs", config_name="control/fig5_19", version_base=None)
 def main(cfg: DictConfig) -> None:
-    out = Path(HydraConfig.get().runtime.output_dir)
-    robot = load_robot(cfg.robot)
-    q0 = torch.tensor([list(cfg.q0)], dtype=torch.float64)
-    pushes = [trapezoid(list(p.force), *p.times) for p in cfg.pushes]
-    plant = PlantConfig(rate_hz=cfg.rate_hz, servo=ServoConfig(**cfg.servo), handle=tuple(cfg.handle),
-                        force_noise=cfg.force_noise, torque_noise=cfg.torque_noise, seed=cfg.seed)
-    arm = SimulatedArm(robot, plant, q0)
-    c = cfg.controller
-    ctrl = FDCC(robot, compliance_control(K=tuple(c.K), D=tuple(c.D), K_P=c.K_P, dt=c.dt, integration=c.integration,
-                                          gamma=c.gamma))
-    x0 = ctrl.pose(q0)
-    z = torch.zeros(1, 6, dtype=torch.float64)
-    steps = int(round((1.5 if cfg.smoke else cfg.duration) * cfg.rate_hz))
-    log = run_closed_loop(ctrl, arm, steps, lambda k, t: (x0, z, z),
-                          person=lambda t: torch.tensor(sum(p.force(t) for p in pushes)), progress=True)
-    t = log["t"].numpy()
-    f = -log["f"][:, 0, :3].numpy()  # the person's force as the sensor sees it (noisy)
-    dx = (log["x"][:, 0, :3] - x0[0, :3]).numpy()
-    results = {"pushes": []}
-    for p, spec in zip(pushes, cfg.pushes):
-        hold = (t > spec.times[1] + 1.0) & (t < spec.times[2])
-        if not hold.any():
-            continue
-        axis = int(np.argmax(np.abs(spec.force)))
-        # a person's force F at the handle is balanced by the virtual spring: dx = F / K (eq. 4.1, f_n = 0)
-        results["pushes"].append({"axis": "xyz"[axis], "force_N": float(spec.force[axis]),
-                                  "displacement_m": float(dx[hold, axis].mean()),
-                                  "expected_F_over_K_m": float(spec.force[axis] / c.K[axis]),
-                                  "displacement_std_m": float(dx[hold, axis].std())})
-    write_columns_csv(out / "compliance.csv", {"t": t, **{f"f{n}": f[:, i] for i, n in enumerate("xyz")},
-                                       **{f"d{n}": dx[:, i] for i, n in enumerate("xyz")}})
-    fig, (a0, a1) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for i, n in enumerate("xyz"):
-        a0.plot(t, f[:, i], lw=0.8, label=f"f_{n}")
-        a1.plot(t, dx[:, i] * 1e3, lw=1, label=f"Δ{n}")
-    a0.set(ylabel="measured force [N]", title="Fig. 5.19: KR16 end-effector compliance under human interaction")
-    a1.set(xlabel="t [s]", ylabel="displacement [mm]")
-    a0.legend(fontsize=8)
-    a1.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig5_19.png", dpi=120)
-    write_json(out / "results.json", results)
+    from fdcc_batched.experiments.compliance import ComplianceConfig, run
+    from fdcc_batched.studies.common import make_config
+
+    config = make_config(ComplianceConfig, OmegaConf.to_container(cfg, resolve=True))
+    results = run(config, HydraConfig.get().runtime.output_dir)
     print(results)
 
 
