@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from skill_model.evaluation import THESIS_FIXED_STARTS, evaluate, fixed_start, heldout_starts
-from warp_assembly import dataset
+from warp_assembly.demos import dataset
 from warp_assembly.tasks.library import make_task
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,7 +101,7 @@ def test_starts():
 
 
 def test_rewrite_positional():
-    from scripts.eval_skill import rewrite_positional
+    from skill_model.jobs import rewrite_positional
 
     out = rewrite_positional(["eval_skill.py", "--config-name", "sweep/k", "ck.pt", "eval.rollouts=3", "-m"])
     assert out[:3] == ["eval_skill.py", "--config-name", "sweep/k"] and out[4:] == ["eval.rollouts=3", "-m"]

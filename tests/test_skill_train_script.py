@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-dataset = pytest.importorskip("warp_assembly.dataset", reason="warp_assembly.dataset is not on main yet")
+dataset = pytest.importorskip("warp_assembly.demos.dataset", reason="warp_assembly.demos.dataset is not on main yet")
 
 from skill_model.synthetic import synthetic_demos  # noqa: E402
 
@@ -57,7 +57,7 @@ def test_train_skill_script_memoryless_baseline(tmp_path):
 
 
 def test_select_demos_unions_masks_and_never_trains_on_held_out_demos(tmp_path):
-    from scripts.train_skill import select_demos
+    from skill_model.jobs import select_demos
 
     data = tmp_path / "tiny.hdf5"
     _write_tiny_dataset(data)
