@@ -107,7 +107,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             "scripts/record_demos.py", "task=toy_brick", f"operator={family}", f"num_demos={n}",
             f"num_worlds={rec['num_worlds']}", f"num_operators={rec['num_operators']}",
             f"max_duration_s={rec['max_duration_s']}", f"seed={rec.get('seed', 0)}",
-            f"dataset={dataset_path(out, family)}", *common, f"hydra.run.dir={out / 'data' / family}"),
+            f"dataset={dataset_path(out, family)}", f"hydra.run.dir={out / 'data' / family}"),
             out / "data" / family))
     sizing = [*_overrides("train", size["train"]), *_overrides("skill", size.get("skill") or {}),
               *_overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"})]
@@ -124,7 +124,9 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             jobs.append(Job(f"sweep_{name}_{family}", "5.1", figure, (
                 "scripts/eval_skill.py", "--config-name", f"sweep/{name}", f"dataset={dataset_path(out, family)}",
                 f"{key}={_sweep_values(values)}", f"seed={_sweep_values(size['seeds'])}", f"threads={threads}",
-                *sizing, *launch, f"hydra.sweep.dir={sweep_dir}"), sweep_dir, marker="sweep.csv"))
+                *sizing, *launch, f"hydra.sweep.dir={sweep_dir}",
+                # job folders by number: the size overrides would make override_dirname too long a name
+                "hydra.sweep.subdir=${hydra.job.num}"), sweep_dir, marker="sweep.csv"))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""
     for name, figure in STUDIES.items():
         job_out = out / "5.2" / name

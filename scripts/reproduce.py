@@ -1,0 +1,69 @@
+"""Regenerate chapter 5 of the thesis: every experiment, then one results page with verdicts.
+
+    python scripts/reproduce.py                          # size=smoke: minutes, tests the pipeline
+    python scripts/reproduce.py size=reduced docs=docs   # trends; writes docs/results.md + docs/figures/results/
+    python scripts/reproduce.py size=full launcher=submitit_slurm   # the issue's full size, on a cluster
+
+Jobs (``reproduction/plan.py``): the toy-brick demonstrations, the section-5.1 sweeps (Hydra multiruns,
+``launcher`` picks joblib, submitit or ray), the section-5.2 studies and experiments and the section-5.3
+skill controllers, each into ``out/<section>/<name>``; a relaunch skips finished jobs. Writes
+``out/results.md`` (and ``docs/results.md`` with ``docs=docs``), ``out/findings.json`` and the logs; the
+last stdout line is one JSON object {"size", "findings", "verdicts", "failed", "wall_s"}.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import hydra
+from hydra.utils import to_absolute_path
+from omegaconf import DictConfig, OmegaConf
+
+from assembly_common.results import write_json
+from reproduction.findings import all_findings
+from reproduction.plan import make_plan
+from reproduction.report import write_report
+from reproduction.runner import run_jobs
+
+
+@hydra.main(config_path="../configs", config_name="reproduce", version_base=None)
+def main(cfg: DictConfig) -> None:
+    t0 = time.perf_counter()
+    if cfg.size not in cfg.sizes:
+        raise ValueError(f"size must be one of {list(cfg.sizes)}, got {cfg.size!r}")
+    size = OmegaConf.to_container(cfg.sizes[cfg.size], resolve=True)
+    out = Path(to_absolute_path(str(cfg.out)))
+    jobs = make_plan(size, out, launcher=str(cfg.launcher), n_jobs=int(cfg.n_jobs), threads=int(cfg.threads))
+    if cfg.only:
+        names = {j.name for j in jobs}
+        unknown = set(cfg.only) - names
+        if unknown:
+            raise ValueError(f"only: no jobs {sorted(unknown)}; the plan has {sorted(names)}")
+        jobs = [j for j in jobs if j.name in set(cfg.only)]
+    outcomes = run_jobs(jobs, out / "logs", limit_s=float(size["eval"]["time_limits"][0]), progress=bool(cfg.progress))
+    findings = all_findings(out, size["sweep_families"])
+    command = " ".join(["python scripts/reproduce.py", *sys.argv[1:]])
+    wall = time.perf_counter() - t0
+    pages = [write_report(findings, outcomes, out / "results.md", cfg.size, size, command, wall_s=wall)]
+    if cfg.docs:
+        docs = Path(to_absolute_path(str(cfg.docs)))
+        pages.append(write_report(findings, outcomes, docs / "results.md", cfg.size, size, command,
+                                  figures_dir=docs / "figures" / "results", wall_s=wall))
+    write_json(out / "findings.json", [{**asdict(f), "figures": [str(p) for p in f.figures]} for f in findings])
+    failed = [o.job.name for o in outcomes if o.status == "failed"]
+    verdicts = {v: sum(f.verdict == v for f in findings) for v in sorted({f.verdict for f in findings})}
+    for o in outcomes:
+        print(f"{o.job.name:28s} {o.status:7s} {o.wall_s:7.0f} s  {o.log if o.status == 'failed' else ''}")
+    print(f"results: {', '.join(map(str, pages))}")
+    print(json.dumps({"size": cfg.size, "findings": len(findings), "verdicts": verdicts, "failed": failed,
+                      "wall_s": round(wall, 1)}))
+    if failed:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

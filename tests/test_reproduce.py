@@ -1,0 +1,133 @@
+"""reproduction: bootstrap intervals, the verdict rules on made-up sweeps, and scripts/reproduce.py at smoke size."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reproduction.findings import check_sweeps
+from reproduction.plan import make_plan
+from reproduction.stats import bootstrap_rate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_bootstrap_interval_covers_and_narrows_with_more_starts():
+    rng = np.random.default_rng(0)
+    small = bootstrap_rate([rng.random(50) < 0.6])
+    large = bootstrap_rate([rng.random(2000) < 0.6])
+    assert small.low <= 0.6 <= small.high and large.low <= 0.6 <= large.high
+    assert (large.high - large.low) < 0.5 * (small.high - small.low)
+    same = [np.arange(100) < 60]
+    assert bootstrap_rate(same, seed=1) == bootstrap_rate(same, seed=1)  # seeded: reproducible
+
+
+def test_bootstrap_over_seeds_is_wider_when_seeds_disagree():
+    starts = 400
+    agree = [np.arange(starts) < 200] * 3
+    disagree = [np.arange(starts) < 40, np.arange(starts) < 200, np.arange(starts) < 360]
+    a, d = bootstrap_rate(agree), bootstrap_rate(disagree)
+    assert a.value == pytest.approx(0.5) and d.value == pytest.approx(0.5)
+    assert (d.high - d.low) > 3 * (a.high - a.low)
+    assert d.seeds == 3 and d.n == 3 * starts
+
+
+def _fake_job(root: Path, num: int, overrides: dict, loss: float, success: np.ndarray, limits=("12s", "20s")):
+    d = root / str(num)
+    (d / ".hydra").mkdir(parents=True)
+    (d / ".hydra" / "overrides.yaml").write_text("".join(f"- {k}={v}\n" for k, v in overrides.items()))
+    (d / "curve.csv").write_text("iteration,train_loss,eval_loss,eval_mse,wall_s\n0,1,1,1,0\n10,1,%g,1,1\n" % loss)
+    header = ["rollout", "time_to_success_s", *[f"success_{lim}" for lim in limits]]
+    rows = [[i, 5.0 if s else "inf", *[str(bool(s))] * len(limits)] for i, s in enumerate(success)]
+    (d / "rollouts.csv").write_text("\n".join(",".join(map(str, r)) for r in [header, *rows]) + "\n")
+    (d / "results.json").write_text(json.dumps({"train": {"best_eval_loss": loss}, "variants": {}}))
+
+
+@pytest.mark.parametrize("k1_succeeds", [False, True])
+def test_k_sweep_verdict_follows_the_data(tmp_path, k1_succeeds):
+    """Fig. 5.4's two findings: a falling, saturating loss, and k = 1 failing while k = 4 is best."""
+    sweep = tmp_path / "5.1" / "sweep_k_default"
+    rng = np.random.default_rng(0)
+    losses = {1: 4.0, 2: 2.0, 4: 1.0, 8: 0.5, 16: 0.48, 32: 0.47}
+    rates = {1: 0.6 if k1_succeeds else 0.02, 2: 0.4, 4: 0.6, 8: 0.55, 16: 0.5, 32: 0.5}
+    for i, k in enumerate(losses):
+        _fake_job(sweep, i, {"skill.k": k, "seed": 0}, losses[k], rng.random(300) < rates[k])
+    found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
+    assert found["k_loss"].verdict == "holds", found["k_loss"]
+    assert found["k_sim"].verdict == ("partly" if k1_succeeds else "holds"), found["k_sim"]
+    assert found["memory_loss"].verdict == "not run" and found["fidelity"].verdict == "not run"
+
+
+def test_quality_and_features_verdicts(tmp_path):
+    rng = np.random.default_rng(1)
+    q = tmp_path / "5.1" / "sweep_quality_default"
+    for i, (mask, rate) in enumerate({"q0_q1": 0.5, "q1_q2": 0.6, "q2_q3": 0.4, "q3_inf": 0.1, "train": 0.62}.items()):
+        _fake_job(q, i, {"train_mask": mask, "seed": 0}, 1.0, rng.random(300) < rate)
+    f = tmp_path / "5.1" / "sweep_features_default"
+    for i, (feat, loss, rate) in enumerate([("x", 2.0, 0.5), ("x_dot", 2.1, 0.0), ("x,x_dot", 2.05, 0.6),
+                                            ("x,x_dot,f_h", 0.5, 0.7)]):
+        _fake_job(f, i, {"skill.features": feat, "seed": 0}, loss, rng.random(300) < rate)
+    found = {x.key.split(":")[0]: x for x in check_sweeps(tmp_path, "default")}
+    assert found["quality_sim"].verdict == "holds", found["quality_sim"]
+    assert found["features_loss"].verdict == "holds", found["features_loss"]
+    assert found["features_sim"].verdict == "partly", found["features_sim"]  # x_dot alone never succeeds here
+
+
+def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
+    import yaml
+
+    sizes = yaml.safe_load((ROOT / "configs" / "reproduce.yaml").read_text())["sizes"]
+    jobs = make_plan(sizes["full"], tmp_path)
+    names = [j.name for j in jobs]
+    assert len(set(names)) == len(names)
+    for needed in ("demos_default", "demos_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
+                   "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite"):
+        assert needed in names
+    sweep = next(j for j in jobs if j.name == "sweep_memory_default")
+    assert "seed=0,2,3" in sweep.argv and "train.memory=1,5,10,25,50,100,500" in sweep.argv
+    assert not sweep.done
+    sweep.out.mkdir(parents=True)
+    (sweep.out / "sweep.csv").write_text("job\n")
+    assert sweep.done  # a relaunch skips it
+
+
+def _reproduce(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), *args], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=1500)
+
+
+@pytest.mark.slow
+def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
+    out = tmp_path / "smoke"
+    proc = _reproduce([f"out={out}", "progress=false"], tmp_path)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["failed"] == []
+    findings = json.loads((out / "findings.json").read_text())
+    assert summary["findings"] == len(findings) >= 20
+    assert not [f["key"] for f in findings if f["verdict"] == "not run"]  # every job left its files
+    page = (out / "results.md").read_text()
+    assert "size **smoke**" in page and page.count("| **") == len(findings)
+    again = _reproduce([f"out={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
+    assert again.returncode == 0 and all(" done " in ln for ln in again.stdout.splitlines()
+                                         if ln.startswith(("sweep_", "demos_", "fig5", "controller_")))
+
+
+@pytest.mark.slow
+def test_sweep_runs_on_the_submitit_local_launcher(tmp_path):
+    """The cluster path: the same sweep through hydra-submitit-launcher's local executor."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    out = tmp_path / "sub"
+    proc = _reproduce([f"out={out}", "progress=false", "launcher=submitit_local", "only=[demos_default,sweep_k_default]"],
+                      tmp_path)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    jobs = sorted(p.parent.name for p in (out / "5.1" / "sweep_k_default").glob("*/results.json"))
+    assert jobs == ["0", "1"]
+    assert list((out / "5.1" / "sweep_k_default").rglob("*submitit*")) or list((out / "5.1" / "sweep_k_default").rglob("*.pkl"))
