@@ -28,7 +28,7 @@ from tqdm import tqdm  # noqa: E402
 
 from assembly_common.atomic_io import atomic_write, atomic_write_text  # noqa: E402
 from warp_assembly.demos.open_loop import push_wrench, wiggle_torque  # noqa: E402
-from warp_assembly.sim import STATUS_NAMES, AssemblySim, SimParams  # noqa: E402
+from warp_assembly.sim import AssemblySim, SimParams, status_name  # noqa: E402
 from warp_assembly.tasks.library import make_task  # noqa: E402
 from warp_assembly.viz.rerun_log import record_batch  # noqa: E402
 
@@ -78,7 +78,7 @@ def main(cfg: DictConfig) -> None:
     w = csv.writer(buf)
     w.writerow(["world", "x", "y", "z", "qw", "qx", "qy", "qz", "goal_distance_m", "success", "status"])
     for b in range(cfg.num_worlds):
-        w.writerow([b, *x[-1, b].tolist(), float(dist[-1, b]), bool(success[b]), STATUS_NAMES[int(status[b])]])
+        w.writerow([b, *x[-1, b].tolist(), float(dist[-1, b]), bool(success[b]), status_name(status[b])])
     atomic_write_text(os.path.join(out, "final_state.csv"), buf.getvalue())
     results = {
         "task": task.name, "strategy": cfg.strategy, "worlds": cfg.num_worlds, "frames": frames,

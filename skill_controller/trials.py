@@ -20,7 +20,7 @@ from tqdm import tqdm
 from assembly_common.pose import quat_angle
 from fdcc_batched.control.validate import Status
 from skill_model.model import SkillModel
-from warp_assembly.sim.simulator import PARKED, STATUS_NAMES
+from warp_assembly.sim.status import Status as SimStatus
 from warp_assembly.tasks.base import AssemblyTask
 
 from .controller import SkillController, SkillControllerConfig
@@ -164,7 +164,7 @@ def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, 
         live = ~done
         d = s.x[:, :3].norm(dim=1).to(torch.float64)
         ok = (d <= prm.success_tolerance) & (quat_angle(s.x[:, 3:]) <= prm.success_angle) & (s.status == 0)
-        failed = (s.status != 0) & (s.status != PARKED)
+        failed = (s.status != SimStatus.OK) & (s.status != SimStatus.PARKED)
         new_ok = live & ok
         tts = torch.where(new_ok, torch.full_like(tts, k * plant.period), tts)
         new_fail = live & ~ok & (failed | (ctl_code != 0))
@@ -186,7 +186,7 @@ def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, 
         if bool(done.all()):
             break
     bar.close()
-    names = {**{code: f"plant:{name}" for code, name in STATUS_NAMES.items()},
+    names = {**{int(s): f"plant:{s.label}" for s in SimStatus},
              **{100 + int(s): f"controller:{s.name.lower()}" for s in Status}}
     return {
         "tts": tts.cpu().numpy(),

@@ -23,7 +23,7 @@ from tqdm import tqdm
 from assembly_common.batch import clip_norm
 from assembly_common.plotting import pyplot, save_figure
 from warp_assembly.sim import AssemblySim
-from warp_assembly.sim.simulator import STATUS_NAMES
+from warp_assembly.sim.status import status_name
 from warp_assembly.tasks.base import AssemblyTask
 
 # the thesis' fixed start of Fig. 5.3 / 5.4 for the toy brick: behind and above the pocket, level
@@ -49,7 +49,7 @@ class EvalResult:
     starts: (n, 7) start poses; time_to_success: (n,) s, ``inf`` where the goal was not reached;
     final_distance: ``{limit_s: (n,)}`` m goal distance at the limit (at success if earlier);
     unstable: (n,) bool worlds flagged by the simulator (failures); status: (n,) int final simulator status
-    (``STATUS_NAMES``); distance_curve: (T, n) m goal distance every ``curve_dt`` s up to the end of the
+    (``warp_assembly.sim.Status``); distance_curve: (T, n) m goal distance every ``curve_dt`` s up to the end of the
     rollout (frozen after success); trajectory: (T_rec, W, 7) poses of the first W rollouts every frame
     (``frame_dt`` s), for the Rerun recording; wall_s: wall-clock time of the closed loop.
     """
@@ -98,7 +98,7 @@ class EvalResult:
         for i in range(self.rollouts):
             row = {"rollout": i, **{f"start_{k}": float(v) for k, v in zip(("x", "y", "z", "qw", "qx", "qy", "qz"), self.starts[i])},
                    "time_to_success_s": float(self.time_to_success[i]), "unstable": bool(self.unstable[i]),
-                   "status": STATUS_NAMES[int(self.status[i])]}
+                   "status": status_name(self.status[i])}
             for lim in self.limits:
                 row[f"success_{lim:g}s"] = bool(self.success(lim)[i])
                 row[f"final_distance_mm_{lim:g}s"] = float(1e3 * self.final_distance[lim][i])

@@ -17,7 +17,7 @@ from skill_model.policy import SkillPolicy
 from skill_model.synthetic import synthetic_demos
 from skill_model.training import build_model
 from warp_assembly.sim import AssemblySim, SimParams
-from warp_assembly.sim.simulator import STATUS_NAMES
+from warp_assembly.sim.status import status_name
 from warp_assembly.tasks.library import make_task
 
 NAN, INF = math.nan, math.inf
@@ -61,7 +61,7 @@ def test_simulator_flags_the_bad_world_only(peg, value, reason):
             value = 2e3  # torque limit 1e3 N m
         hit = _sim_run(peg, starts, f, bad=(3, 5, comp, value))
         final = hit[-1]
-        assert STATUS_NAMES[int(final.status[5])] == reason
+        assert status_name(final.status[5]) == reason
         others = torch.arange(B) != 5
         for a, b in zip(clean, hit):
             for key in ("x", "x_dot", "contact_wrench", "max_depth", "contacts", "status"):
@@ -194,7 +194,7 @@ def test_policy_status_flags_the_simulator_world(skill_model_, peg, tmp_path):
     starts = peg.sample_start_poses(4, torch.Generator().manual_seed(3))
     res = evaluate(policy, peg, starts, 0.2, device="cpu", progress=False)
     assert res.unstable.tolist() == [False, True, False, False]
-    assert STATUS_NAMES[int(res.status[1])] == "nonfinite_input"
+    assert status_name(res.status[1]) == "nonfinite_input"
 
 
 # ----------------------------------------------------------------------------------------- controller

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from warp_assembly.sim import AssemblySim, SimParams
-from warp_assembly.sim.simulator import STATUS_NAMES
+from warp_assembly.sim.status import Status, status_name
 
 #: validated ranges (SimParams.__post_init__ accepts them) from which a fuzz run draws its parameters, log-uniform
 PARAM_RANGES = {
@@ -142,8 +142,8 @@ def fuzz_task(task, worlds: int, frames: int, seed: int, witnesses: int = 8, res
                                   "(cross-world contamination)")
         if (k + 1) % reset_every == 0:
             st = s.status
-            for code in st[st != 0].tolist():
-                flagged[STATUS_NAMES[code]] = flagged.get(STATUS_NAMES[code], 0) + 1
+            for code in st[st != Status.OK].tolist():
+                flagged[status_name(code)] = flagged.get(status_name(code), 0) + 1
             again = (st != 0) | (torch.rand(worlds, generator=g) < 0.05)
             idx = again.nonzero()[:, 0]
             if len(idx):
@@ -155,8 +155,8 @@ def fuzz_task(task, worlds: int, frames: int, seed: int, witnesses: int = 8, res
                 resets += len(idx)
     wall = time.perf_counter() - t0
     st = big.state().status
-    for code in st[st != 0].tolist():
-        flagged[STATUS_NAMES[code]] = flagged.get(STATUS_NAMES[code], 0) + 1
+    for code in st[st != Status.OK].tolist():
+        flagged[status_name(code)] = flagged.get(status_name(code), 0) + 1
     return FuzzReport(task=task.name, worlds=worlds, frames=frames, substeps=worlds * frames * params.substeps,
                       wall_s=wall, params={k: getattr(params, k) for k in PARAM_RANGES}, flagged=flagged,
                       nan_injections=nan_count, resets=resets)

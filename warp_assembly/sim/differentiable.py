@@ -34,16 +34,23 @@ import warp as wp
 
 from warp_assembly.geometry.sdf import SdfShape, sdf_eval, sdf_eval_normal
 from warp_assembly.sim.contact import (
+    base_system,
     block_bottom_right,
     block_top_right,
     contact_stiffness,
     integrate_pose,
     solve_blocks,
 )
-from warp_assembly.sim.kernels import Samples, StepParams, import_state_kernel
+from warp_assembly.sim.model import (
+    Samples,
+    StepParams,
+    check_start_poses,
+    contact_geometry,
+    export_state_kernel,
+    import_state_kernel,
+    step_params,
+)
 from warp_assembly.sim.params import SimParams
-from warp_assembly.sim.convention import transform_to_thesis
-from warp_assembly.sim.simulator import contact_geometry, step_params
 from warp_assembly.tasks.base import AssemblyTask
 
 FIT_PARAMETERS = ("mu", "k_p", "d_lin")
@@ -77,68 +84,71 @@ def adj_sdf_distance_normal(shape: SdfShape, p: wp.vec3, eps: float, adj_ret: wp
 
 @wp.kernel
 def base_system_kernel(
+    # Model:
     prm: StepParams,
     d_lin: wp.array(dtype=float),
-    f_h: wp.array2d(dtype=wp.spatial_vector),
+    # Data in:
+    f_h_in: wp.array2d(dtype=wp.spatial_vector),
     frame: int,
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    P: wp.array(dtype=wp.mat33),
-    Q: wp.array(dtype=wp.mat33),
-    Rb: wp.array(dtype=wp.mat33),
-    b1: wp.array(dtype=wp.vec3),
-    b2: wp.array(dtype=wp.vec3),
-    u_free: wp.array(dtype=wp.spatial_vector),
+    body_q_in: wp.array(dtype=wp.transform),
+    body_qd_in: wp.array(dtype=wp.spatial_vector),
+    # Data out:
+    P_out: wp.array(dtype=wp.mat33),
+    Q_out: wp.array(dtype=wp.mat33),
+    R_out: wp.array(dtype=wp.mat33),
+    b1_out: wp.array(dtype=wp.vec3),
+    b2_out: wp.array(dtype=wp.vec3),
+    u_free_out: wp.array(dtype=wp.spatial_vector),
 ):
-    """Mass, damping (eq. 3.7) and command-wrench part of one world's implicit system, and its solution
-    ``u_free`` (the contact-free step, the normal-force floor's predictor, ``contact.py``)."""
+    """Mass, damping (eq. 3.7) and command-wrench part of one world's implicit system (``base_system``, as
+    the fused kernel) and its solution ``u_free`` (the contact-free step, the normal-force floor's predictor,
+    ``contact.py``), stored so that ``contact_kernel`` can add the points in parallel."""
     tid = wp.tid()
-    q = wp.transform_get_rotation(body_q[tid])
-    qd = body_qd[tid]
-    fh = f_h[frame, tid]
-    h = prm.h
-    eye = wp.identity(n=3, dtype=float)
+    q = wp.transform_get_rotation(body_q_in[tid])
+    qd = body_qd_in[tid]
+    fh = f_h_in[frame, tid]
     R = wp.quat_to_matrix(q)
     I_world = R * wp.diag(prm.inertia) * wp.transpose(R)
-    Pm = eye * (prm.mass / h + d_lin[0])
-    Rm = I_world / h + eye * prm.d_rot
-    c1 = wp.spatial_top(qd) * (prm.mass / h) + wp.spatial_top(fh)
-    c2 = I_world * wp.spatial_bottom(qd) / h + wp.spatial_bottom(fh)
-    P[tid] = Pm
-    Q[tid] = wp.mat33(0.0)
-    Rb[tid] = Rm
-    b1[tid] = c1
-    b2[tid] = c2
-    u_free[tid] = wp.spatial_vector(wp.inverse(Pm) * c1, wp.inverse(Rm) * c2)
+    sys = base_system(prm.mass, I_world, d_lin[0], prm.d_rot, prm.h, wp.spatial_top(qd), wp.spatial_bottom(qd),
+                      wp.spatial_top(fh), wp.spatial_bottom(fh))
+    P_out[tid] = sys.P
+    Q_out[tid] = sys.Q
+    R_out[tid] = sys.R
+    b1_out[tid] = sys.b1
+    b2_out[tid] = sys.b2
+    u_free_out[tid] = solve_blocks(sys.P, sys.Q, sys.R, sys.b1, sys.b2)
 
 
 @wp.kernel
 def cluster_cull_kernel(
+    # Model:
     passive: SdfShape,
     active: SdfShape,
     active_samples: Samples,
     passive_samples: Samples,
-    body_q: wp.array(dtype=wp.transform),
-    near: wp.array2d(dtype=wp.int32),
+    # Data in:
+    body_q_in: wp.array(dtype=wp.transform),
+    # Data out:
+    near_out: wp.array2d(dtype=wp.int32),
 ):
     """``near[world, c] = 1`` when cluster ``c`` (active clusters, then passive ones) may touch the other part."""
     tid, c = wp.tid()
-    X = body_q[tid]
+    X = body_q_in[tid]
     p = wp.transform_get_translation(X)
     q = wp.transform_get_rotation(X)
     ca = active_samples.clusters
-    near[tid, c] = 0
+    near_out[tid, c] = 0
     if c < ca:
         if sdf_eval(passive, p + wp.quat_rotate(q, active_samples.center[c])) < active_samples.radius[c]:
-            near[tid, c] = 1
+            near_out[tid, c] = 1
     else:
         k = c - ca
         if sdf_eval(active, wp.quat_rotate_inv(q, passive_samples.center[k] - p)) < passive_samples.radius[k]:
-            near[tid, c] = 1
+            near_out[tid, c] = 1
 
 
 @wp.func
-def add_point_contact(
+def scatter_point_contact(
     tid: int,
     d: float,
     n: wp.vec3,
@@ -149,25 +159,32 @@ def add_point_contact(
     mu: float,
     k_p: float,
     uf: wp.spatial_vector,
-    P: wp.array(dtype=wp.mat33),
-    Q: wp.array(dtype=wp.mat33),
-    Rb: wp.array(dtype=wp.mat33),
-    b1: wp.array(dtype=wp.vec3),
-    b2: wp.array(dtype=wp.vec3),
+    P_out: wp.array(dtype=wp.mat33),
+    Q_out: wp.array(dtype=wp.mat33),
+    R_out: wp.array(dtype=wp.mat33),
+    b1_out: wp.array(dtype=wp.vec3),
+    b2_out: wp.array(dtype=wp.vec3),
 ):
+    """World ``tid``'s system plus one penetrating point (depth ``d``, normal ``n``, offset ``r``, body twist
+    ``(v, w)``, contact-free twist ``uf``): ``contact.add_point_contact``'s ``J^T K J`` and ``J^T k_p d n``,
+    accumulated with ``wp.atomic_add`` because every point is its own thread. The blocks are the explicit
+    products ``block_top_right`` / ``block_bottom_right`` of the same ``contact_stiffness``, not the fused
+    kernel's closed-form rank-one update: the two agree to float32 rounding, and taking the closed form here
+    would change every recorded gradient in the last bits (kept, see module docstring)."""
     w_free = wp.spatial_top(uf) + wp.cross(wp.spatial_bottom(uf), r)
     K = contact_stiffness(d, n, v + wp.cross(w, r), w_free, prm.h, k_p, prm.k_d, prm.ramp_depth, mu, prm.c_stick,
                           prm.slip_velocity)
     fk = n * (k_p * d)
-    wp.atomic_add(P, tid, K)
-    wp.atomic_add(Q, tid, block_top_right(K, r))
-    wp.atomic_add(Rb, tid, block_bottom_right(K, r))
-    wp.atomic_add(b1, tid, fk)
-    wp.atomic_add(b2, tid, wp.cross(r, fk))
+    wp.atomic_add(P_out, tid, K)
+    wp.atomic_add(Q_out, tid, block_top_right(K, r))
+    wp.atomic_add(R_out, tid, block_bottom_right(K, r))
+    wp.atomic_add(b1_out, tid, fk)
+    wp.atomic_add(b2_out, tid, wp.cross(r, fk))
 
 
 @wp.kernel
 def contact_kernel(
+    # Model:
     passive: SdfShape,
     active: SdfShape,
     active_samples: Samples,
@@ -175,27 +192,29 @@ def contact_kernel(
     prm: StepParams,
     mu: wp.array(dtype=float),
     k_p: wp.array(dtype=float),
-    frame: int,
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
     point_cluster: wp.array(dtype=wp.int32),
-    near: wp.array2d(dtype=wp.int32),
-    u_free: wp.array(dtype=wp.spatial_vector),
-    P: wp.array(dtype=wp.mat33),
-    Q: wp.array(dtype=wp.mat33),
-    Rb: wp.array(dtype=wp.mat33),
-    b1: wp.array(dtype=wp.vec3),
-    b2: wp.array(dtype=wp.vec3),
-    contacts: wp.array2d(dtype=wp.int32),
+    # Data in:
+    frame: int,
+    body_q_in: wp.array(dtype=wp.transform),
+    body_qd_in: wp.array(dtype=wp.spatial_vector),
+    near_in: wp.array2d(dtype=wp.int32),
+    u_free_in: wp.array(dtype=wp.spatial_vector),
+    # Data out (accumulated onto base_system_kernel's system):
+    P_out: wp.array(dtype=wp.mat33),
+    Q_out: wp.array(dtype=wp.mat33),
+    R_out: wp.array(dtype=wp.mat33),
+    b1_out: wp.array(dtype=wp.vec3),
+    b2_out: wp.array(dtype=wp.vec3),
+    contacts_out: wp.array2d(dtype=wp.int32),
 ):
     """One sample point of one world: active samples (in cluster order) first, then passive edge samples."""
     tid, j = wp.tid()
-    if near[tid, point_cluster[j]] == 0:
+    if near_in[tid, point_cluster[j]] == 0:
         return
-    X = body_q[tid]
+    X = body_q_in[tid]
     p = wp.transform_get_translation(X)
     q = wp.transform_get_rotation(X)
-    qd = body_qd[tid]
+    qd = body_qd_in[tid]
     v = wp.spatial_top(qd)
     w = wp.spatial_bottom(qd)
     na = active_samples.points.shape[0]
@@ -203,74 +222,62 @@ def contact_kernel(
         r = wp.quat_to_matrix(q) * active_samples.points[j]
         dn = sdf_distance_normal(passive, p + r, prm.normal_eps)
         if dn[3] < 0.0:
-            add_point_contact(tid, -dn[3], wp.vec3(dn[0], dn[1], dn[2]), r, v, w, prm, mu[0], k_p[0],
-                              u_free[tid], P, Q, Rb, b1, b2)
-            wp.atomic_add(contacts, frame, tid, 1)
+            scatter_point_contact(tid, -dn[3], wp.vec3(dn[0], dn[1], dn[2]), r, v, w, prm, mu[0], k_p[0],
+                              u_free_in[tid], P_out, Q_out, R_out, b1_out, b2_out)
+            wp.atomic_add(contacts_out, frame, tid, 1)
     else:
         e = passive_samples.points[j - na]
         dn = sdf_distance_normal(active, wp.quat_rotate_inv(q, e - p), prm.normal_eps)
         if dn[3] < 0.0:
             n = -wp.quat_rotate(q, wp.vec3(dn[0], dn[1], dn[2]))
-            add_point_contact(tid, -dn[3], n, e - p, v, w, prm, mu[0], k_p[0], u_free[tid], P, Q, Rb, b1, b2)
-            wp.atomic_add(contacts, frame, tid, 1)
+            scatter_point_contact(tid, -dn[3], n, e - p, v, w, prm, mu[0], k_p[0], u_free_in[tid], P_out, Q_out, R_out, b1_out, b2_out)
+            wp.atomic_add(contacts_out, frame, tid, 1)
 
 
 @wp.kernel
 def solve_integrate_kernel(
+    # Model:
     prm: StepParams,
-    P: wp.array(dtype=wp.mat33),
-    Q: wp.array(dtype=wp.mat33),
-    Rb: wp.array(dtype=wp.mat33),
-    b1: wp.array(dtype=wp.vec3),
-    b2: wp.array(dtype=wp.vec3),
-    body_q: wp.array(dtype=wp.transform),
-    body_q_next: wp.array(dtype=wp.transform),
-    body_qd_next: wp.array(dtype=wp.spatial_vector),
+    # Data in:
+    P_in: wp.array(dtype=wp.mat33),
+    Q_in: wp.array(dtype=wp.mat33),
+    R_in: wp.array(dtype=wp.mat33),
+    b1_in: wp.array(dtype=wp.vec3),
+    b2_in: wp.array(dtype=wp.vec3),
+    body_q_in: wp.array(dtype=wp.transform),
+    # Data out:
+    body_q_out: wp.array(dtype=wp.transform),
+    body_qd_out: wp.array(dtype=wp.spatial_vector),
 ):
     """New twist from the assembled system, then the pose after one substep (into the next arrays)."""
     tid = wp.tid()
-    u = solve_blocks(P[tid], Q[tid], Rb[tid], b1[tid], b2[tid])
+    u = solve_blocks(P_in[tid], Q_in[tid], R_in[tid], b1_in[tid], b2_in[tid])
     v = wp.spatial_top(u)
     w = wp.spatial_bottom(u)
-    X = body_q[tid]
-    body_q_next[tid] = integrate_pose(wp.transform_get_translation(X), wp.transform_get_rotation(X), v, w, prm.h)
-    body_qd_next[tid] = u
-
-
-@wp.kernel
-def record_frame_kernel(
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    frame: int,
-    x: wp.array3d(dtype=float),
-    x_dot: wp.array3d(dtype=float),
-):
-    """``x[frame] = [p, qw, qx, qy, qz]``, ``x_dot[frame] = [v, omega]``."""
-    tid = wp.tid()
-    xt = transform_to_thesis(body_q[tid])
-    for i in range(7):
-        x[frame, tid, i] = xt[i]
-    qd = body_qd[tid]
-    for i in range(6):
-        x_dot[frame, tid, i] = qd[i]
+    X = body_q_in[tid]
+    body_q_out[tid] = integrate_pose(wp.transform_get_translation(X), wp.transform_get_rotation(X), v, w, prm.h)
+    body_qd_out[tid] = u
 
 
 @wp.kernel
 def trajectory_loss_kernel(
-    x: wp.array3d(dtype=float),
-    x_ref: wp.array3d(dtype=float),
+    # Data in:
+    x_in: wp.array3d(dtype=float),
+    x_ref_in: wp.array3d(dtype=float),
     rot_weight: float,
     scale: float,
-    loss: wp.array(dtype=float),
+    # Data out:
+    loss_out: wp.array(dtype=float),
 ):
+    """``loss += scale (|p - p_ref|^2 + rot_weight min|q -+ q_ref|^2)`` of frame ``t + 1`` of world ``b``."""
     t, b = wp.tid()
-    e = wp.vec3(x[t + 1, b, 0] - x_ref[t + 1, b, 0], x[t + 1, b, 1] - x_ref[t + 1, b, 1],
-                x[t + 1, b, 2] - x_ref[t + 1, b, 2])
-    q = wp.vec4(x[t + 1, b, 3], x[t + 1, b, 4], x[t + 1, b, 5], x[t + 1, b, 6])
-    q_ref = wp.vec4(x_ref[t + 1, b, 3], x_ref[t + 1, b, 4], x_ref[t + 1, b, 5], x_ref[t + 1, b, 6])
+    e = wp.vec3(x_in[t + 1, b, 0] - x_ref_in[t + 1, b, 0], x_in[t + 1, b, 1] - x_ref_in[t + 1, b, 1],
+                x_in[t + 1, b, 2] - x_ref_in[t + 1, b, 2])
+    q = wp.vec4(x_in[t + 1, b, 3], x_in[t + 1, b, 4], x_in[t + 1, b, 5], x_in[t + 1, b, 6])
+    q_ref = wp.vec4(x_ref_in[t + 1, b, 3], x_ref_in[t + 1, b, 4], x_ref_in[t + 1, b, 5], x_ref_in[t + 1, b, 6])
     # q and -q are the same rotation: the nearer sign counts
     rot = wp.min(wp.length_sq(q - q_ref), wp.length_sq(q + q_ref))
-    wp.atomic_add(loss, 0, scale * (wp.dot(e, e) + rot_weight * rot))
+    wp.atomic_add(loss_out, 0, scale * (wp.dot(e, e) + rot_weight * rot))
 
 
 @dataclass
@@ -364,11 +371,7 @@ class DiffSim:
         """
         x0 = _as_float_tensor(start_poses, "start_poses", 2, 7)
         B = x0.shape[0]
-        if not torch.isfinite(x0).all():
-            raise ValueError("start_poses contain NaN or inf")
-        qn = x0[:, 3:].norm(dim=1)
-        if ((qn - 1.0).abs() > 1e-3).any():
-            raise ValueError(f"start_poses quaternions must be unit [qw, qx, qy, qz]; got norms {qn[:8].tolist()}")
+        check_start_poses(x0, torch.arange(B))
         f = self._wrench_array(f_h, B, requires_grad)
         T = f.shape[0]
         if contact is None:
@@ -390,7 +393,7 @@ class DiffSim:
         blocks = None
         tape = wp.Tape() if rg else None
         with tape if rg else contextlib.nullcontext():
-            wp.launch(record_frame_kernel, dim=B, device=d, inputs=[body_q, body_qd, 0], outputs=[x, x_dot])
+            wp.launch(export_state_kernel, dim=B, device=d, inputs=[body_q, body_qd, 0], outputs=[x, x_dot])
             for t in range(T):
                 for _ in range(self.params.substeps):
                     if rg or blocks is None:  # the tape's replay reads every substep's system and cull flags
@@ -405,15 +408,15 @@ class DiffSim:
                     wp.launch(cluster_cull_kernel, dim=(B, self._clusters), device=d, inputs=[*shapes, body_q],
                               outputs=[near], record_tape=False)
                     wp.launch(contact_kernel, dim=(B, self._points), device=d,
-                              inputs=[*shapes, self._step_params, contact.mu, contact.k_p, t, body_q, body_qd,
-                                      self._point_cluster, near, u_free],
+                              inputs=[*shapes, self._step_params, contact.mu, contact.k_p, self._point_cluster, t,
+                                      body_q, body_qd, near, u_free],
                               outputs=[*blocks, contacts])
                     q_next = wp.zeros(B, dtype=wp.transform, device=d, requires_grad=rg)
                     qd_next = wp.zeros(B, dtype=wp.spatial_vector, device=d, requires_grad=rg)
                     wp.launch(solve_integrate_kernel, dim=B, device=d,
                               inputs=[self._step_params, *blocks, body_q], outputs=[q_next, qd_next])
                     body_q, body_qd = q_next, qd_next
-                wp.launch(record_frame_kernel, dim=B, device=d, inputs=[body_q, body_qd, t + 1], outputs=[x, x_dot])
+                wp.launch(export_state_kernel, dim=B, device=d, inputs=[body_q, body_qd, t + 1], outputs=[x, x_dot])
         return DiffTrajectory(x=x, x_dot=x_dot, f_h=f, contact=contact, contacts=contacts), tape
 
     def _wrench_array(self, f_h, B: int, requires_grad: bool) -> wp.array:

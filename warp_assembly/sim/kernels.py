@@ -3,7 +3,8 @@
 Per substep: the optional coupling to a moving target (an arm's flange, ``coupling.py``), broad phase by sample clusters (a cluster whose centre is farther from the other part
 than its radius is skipped), narrow phase per sample point, assembly of the 6x6 linearly implicit
 system (damping eq. 3.7 + contact springs/dampers + friction, ``contact.py``), a 3x3-block solve and
-the pose update. State stays in registers across substeps; one launch per frame.
+the pose update. State stays in registers across substeps; one launch per frame. The model structs and
+the state import/export live in ``model.py`` (shared with ``differentiable.py``), the codes in ``status.py``.
 """
 
 from __future__ import annotations
@@ -11,63 +12,24 @@ from __future__ import annotations
 import warp as wp
 
 from warp_assembly.geometry.sdf import SDF_FAR, SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
-from warp_assembly.sim.convention import transform_from_row, transform_to_thesis, twist_from_row
+from warp_assembly.sim.convention import transform_from_row, twist_from_row
 from warp_assembly.sim.contact import add_point_contact, base_system, integrate_pose, solve_blocks
 from warp_assembly.sim.coupling import CouplingParams, add_coupling, coupling_wrench, rotation_error
+from warp_assembly.sim.model import Samples, StepParams
+from warp_assembly.sim.status import Status
 
 # the fused kernel is never differentiated (see differentiable.py); skipping adjoints keeps it lean
 wp.set_module_options({"enable_backward": False})
 
-STATUS_OK = wp.constant(0)
-STATUS_NONFINITE_INPUT = wp.constant(1)
-STATUS_NONFINITE_STATE = wp.constant(2)
-STATUS_PENETRATION = wp.constant(3)
-STATUS_SPEED = wp.constant(4)
-STATUS_COUPLING = wp.constant(5)
-STATUS_PARKED = wp.constant(6)  # frozen on purpose by the caller (a finished trial), not an instability
-STATUS_DEPTH_JUMP = wp.constant(7)
 # a sample's depth grows at most by the motion of the part (SDFs are 1-Lipschitz): a deeper new contact was
 # missed before, a defect that flags the world; the factor and the slack cover float rounding and grids
 DEPTH_JUMP_FACTOR = wp.constant(2.0)
 DEPTH_JUMP_SLACK = wp.constant(2.0e-5)
 
 
-@wp.struct
-class Samples:
-    """Contact sample points of one part (its own frame), sorted into clusters."""
-
-    points: wp.array(dtype=wp.vec3)
-    start: wp.array(dtype=wp.int32)
-    center: wp.array(dtype=wp.vec3)
-    radius: wp.array(dtype=wp.float32)
-    clusters: wp.int32
-
-
-@wp.struct
-class StepParams:
-    h: float
-    substeps: wp.int32
-    mass: float
-    inertia: wp.vec3
-    d_lin: float
-    d_rot: float
-    k_p: float
-    k_d: float
-    ramp_depth: float
-    mu: float
-    c_stick: float
-    slip_velocity: float
-    normal_eps: float
-    max_penetration: float
-    max_speed: float
-    bound_center: wp.vec3
-    bound_radius: float
-    cache_pad: float
-    reach: float
-
-
 @wp.func
 def finite6(v: wp.spatial_vector) -> bool:
+    """No NaN or inf among the six entries."""
     ok = True
     for i in range(6):
         if not wp.isfinite(v[i]):
@@ -77,42 +39,48 @@ def finite6(v: wp.spatial_vector) -> bool:
 
 @wp.kernel
 def frame_kernel(
+    # Model:
     passive: SdfShape,
     active: SdfShape,
     active_samples: Samples,
     passive_samples: Samples,
     prm: StepParams,
     coupling: CouplingParams,
-    f_h: wp.array(dtype=wp.spatial_vector),
-    target_q: wp.array(dtype=wp.transform),
-    target_qd: wp.array(dtype=wp.spatial_vector),
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    status: wp.array(dtype=wp.int32),
-    contact_wrench: wp.array(dtype=wp.spatial_vector),
-    max_depth: wp.array(dtype=wp.float32),
-    contact_count: wp.array(dtype=wp.int32),
-    cache_pose: wp.array(dtype=wp.transform),
-    cache_valid: wp.array(dtype=wp.int32),
-    active_masks: wp.array2d(dtype=wp.int32),
-    passive_masks: wp.array2d(dtype=wp.int32),
-    coupling_out: wp.array(dtype=wp.spatial_vector),
+    # Data in:
+    f_h_in: wp.array(dtype=wp.spatial_vector),
+    target_q_in: wp.array(dtype=wp.transform),
+    target_qd_in: wp.array(dtype=wp.spatial_vector),
+    # In:
     world_offset: wp.int32,
+    # Data out (the state, status, previous depth and cluster cache are read too: updated in place):
+    body_q_out: wp.array(dtype=wp.transform),
+    body_qd_out: wp.array(dtype=wp.spatial_vector),
+    status_out: wp.array(dtype=wp.int32),
+    contact_wrench_out: wp.array(dtype=wp.spatial_vector),
+    max_depth_out: wp.array(dtype=wp.float32),
+    contact_count_out: wp.array(dtype=wp.int32),
+    cache_pose_out: wp.array(dtype=wp.transform),
+    cache_valid_out: wp.array(dtype=wp.int32),
+    active_masks_out: wp.array2d(dtype=wp.int32),
+    passive_masks_out: wp.array2d(dtype=wp.int32),
+    coupling_wrench_out: wp.array(dtype=wp.spatial_vector),
 ):
+    """One frame of world ``world_offset + tid`` (arrays are (B,), masks (B, clusters)); a world whose status is
+    not ``OK`` is skipped, a world that fails a check gets its code and keeps its previous state."""
     tid = wp.tid() + world_offset
-    if status[tid] != STATUS_OK:
+    if status_out[tid] != wp.static(Status.OK.value):
         return
-    fh = f_h[tid]
+    fh = f_h_in[tid]
     if not finite6(fh):
-        status[tid] = STATUS_NONFINITE_INPUT
+        status_out[tid] = wp.static(Status.NONFINITE_INPUT.value)
         return
     f_ext = wp.spatial_top(fh)
     t_ext = wp.spatial_bottom(fh)
 
-    X = body_q[tid]
+    X = body_q_out[tid]
     p = wp.transform_get_translation(X)
     q = wp.transform_get_rotation(X)
-    qd = body_qd[tid]
+    qd = body_qd_out[tid]
     v = wp.spatial_top(qd)
     w = wp.spatial_bottom(qd)
     h = prm.h
@@ -122,21 +90,21 @@ def frame_kernel(
     coupled_f = wp.vec3(0.0)
     coupled_t = wp.vec3(0.0)
     # the target is given at the end of the frame; substep s sees it (substeps - 1 - s) h earlier
-    Xt = target_q[tid]
-    ut = target_qd[tid]
+    Xt = target_q_in[tid]
+    ut = target_qd_in[tid]
     v_t = wp.spatial_top(ut)
     w_t = wp.spatial_bottom(ut)
     deepest = float(0.0)
     touching = int(0)
     # the previous frame's deepest sample: no sample can be deeper than that plus the motion since;
     # negative right after a reset, when a start pose's own penetration is the baseline, not a defect
-    prev_deepest = max_depth[tid]
+    prev_deepest = max_depth_out[tid]
     jumped = int(0)
 
     # Cluster masks are cached across substeps and frames: computed at a pose for balls padded by
     # `cache_pad`, they stay conservative until the part has moved (|dp| + angle * reach) more than that.
-    valid = cache_valid[tid]
-    Xc = cache_pose[tid]
+    valid = cache_valid_out[tid]
+    Xc = cache_pose_out[tid]
 
     for _s in range(prm.substeps):
         allowed = prev_deepest + DEPTH_JUMP_SLACK + DEPTH_JUMP_FACTOR * h * (wp.length(v) + wp.length(w) * prm.reach)
@@ -178,9 +146,9 @@ def frame_kernel(
                 if refresh:
                     cc = p + R * active_samples.center[c]
                     mask = sdf_relevant_mask(passive, cc, active_samples.radius[c] + prm.cache_pad, prm.max_penetration)
-                    active_masks[tid, c] = mask
+                    active_masks_out[tid, c] = mask
                 else:
-                    mask = active_masks[tid, c]
+                    mask = active_masks_out[tid, c]
                 if mask != 0:
                     for i in range(active_samples.start[c], active_samples.start[c + 1]):
                         r = R * active_samples.points[i]
@@ -203,9 +171,9 @@ def frame_kernel(
                     if wp.length(passive_samples.center[c] - centre) <= prm.bound_radius + rc:
                         ca = Rt * (passive_samples.center[c] - p)
                         mask = sdf_relevant_mask(active, ca, rc, prm.max_penetration)
-                    passive_masks[tid, c] = mask
+                    passive_masks_out[tid, c] = mask
                 else:
-                    mask = passive_masks[tid, c]
+                    mask = passive_masks_out[tid, c]
                 if mask != 0:
                     for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
                         e = passive_samples.points[i]
@@ -246,90 +214,57 @@ def frame_kernel(
     state_ok = wp.isfinite(p[0]) and wp.isfinite(p[1]) and wp.isfinite(p[2]) and wp.isfinite(q[3])
     state_ok = state_ok and finite6(wp.spatial_vector(v, w))
     if not state_ok:
-        status[tid] = STATUS_NONFINITE_STATE
+        status_out[tid] = wp.static(Status.NONFINITE_STATE.value)
         return
     if deepest > prm.max_penetration:
-        status[tid] = STATUS_PENETRATION
+        status_out[tid] = wp.static(Status.PENETRATION.value)
         return
     if jumped != 0:
-        max_depth[tid] = deepest  # kept for the report: how deep the missed contact was found
-        status[tid] = STATUS_DEPTH_JUMP
+        max_depth_out[tid] = deepest  # kept for the report: how deep the missed contact was found
+        status_out[tid] = wp.static(Status.DEPTH_JUMP.value)
         return
     # an over-stretched coupling is the cause when it also throws the part too fast
     if coupling.enabled != 0:
         stretch = wp.length(wp.transform_get_translation(Xt) - p)
         if stretch > coupling.max_stretch or wp.length(rotation_error(wp.transform_get_rotation(Xt), q)) > coupling.max_angle:
-            status[tid] = STATUS_COUPLING
+            status_out[tid] = wp.static(Status.COUPLING.value)
             return
     if wp.length(v) > prm.max_speed:
-        status[tid] = STATUS_SPEED
+        status_out[tid] = wp.static(Status.SPEED.value)
         return
-    body_q[tid] = wp.transform(p, q)
-    body_qd[tid] = wp.spatial_vector(v, w)
-    cache_pose[tid] = Xc
-    cache_valid[tid] = valid
-    contact_wrench[tid] = wp.spatial_vector(wrench_f * scale, wrench_t * scale)
-    max_depth[tid] = deepest
-    contact_count[tid] = touching
-    coupling_out[tid] = wp.spatial_vector(coupled_f * scale, coupled_t * scale)
-
-
-@wp.kernel
-def export_state_kernel(
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    x: wp.array2d(dtype=wp.float32),
-    x_dot: wp.array2d(dtype=wp.float32),
-):
-    """Warp state -> thesis order ``x`` (B, 7), ``x_dot = [v, omega]`` (B, 6)."""
-    tid = wp.tid()
-    xt = transform_to_thesis(body_q[tid])
-    for i in range(7):
-        x[tid, i] = xt[i]
-    qd = body_qd[tid]
-    for i in range(6):
-        x_dot[tid, i] = qd[i]
-
-
-@wp.kernel
-def import_state_kernel(
-    x: wp.array2d(dtype=wp.float32),
-    x_dot: wp.array2d(dtype=wp.float32),
-    mask: wp.array(dtype=wp.int32),
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    status: wp.array(dtype=wp.int32),
-):
-    """Thesis order -> Warp state for the worlds with ``mask != 0`` (resets their status)."""
-    tid = wp.tid()
-    if mask[tid] == 0:
-        return
-    body_q[tid] = transform_from_row(x, tid)
-    body_qd[tid] = twist_from_row(x_dot, tid)
-    status[tid] = STATUS_OK
+    body_q_out[tid] = wp.transform(p, q)
+    body_qd_out[tid] = wp.spatial_vector(v, w)
+    cache_pose_out[tid] = Xc
+    cache_valid_out[tid] = valid
+    contact_wrench_out[tid] = wp.spatial_vector(wrench_f * scale, wrench_t * scale)
+    max_depth_out[tid] = deepest
+    contact_count_out[tid] = touching
+    coupling_wrench_out[tid] = wp.spatial_vector(coupled_f * scale, coupled_t * scale)
 
 
 @wp.kernel
 def import_target_kernel(
-    x: wp.array2d(dtype=wp.float32),
-    x_dot: wp.array2d(dtype=wp.float32),
-    target_q: wp.array(dtype=wp.transform),
-    target_qd: wp.array(dtype=wp.spatial_vector),
-    status: wp.array(dtype=wp.int32),
+    # Data in:
+    x_in: wp.array2d(dtype=wp.float32),
+    x_dot_in: wp.array2d(dtype=wp.float32),
+    # Data out (status read too: only a running world is flagged):
+    target_q_out: wp.array(dtype=wp.transform),
+    target_qd_out: wp.array(dtype=wp.spatial_vector),
+    status_out: wp.array(dtype=wp.int32),
 ):
     """Coupling targets in thesis order -> Warp; a non-finite or non-unit target flags its world."""
     tid = wp.tid()
     ok = True
     for i in range(7):
-        if not wp.isfinite(x[tid, i]):
+        if not wp.isfinite(x_in[tid, i]):
             ok = False
     for i in range(6):
-        if not wp.isfinite(x_dot[tid, i]):
+        if not wp.isfinite(x_dot_in[tid, i]):
             ok = False
-    qn = x[tid, 3] * x[tid, 3] + x[tid, 4] * x[tid, 4] + x[tid, 5] * x[tid, 5] + x[tid, 6] * x[tid, 6]
+    qn = x_in[tid, 3] * x_in[tid, 3] + x_in[tid, 4] * x_in[tid, 4] + x_in[tid, 5] * x_in[tid, 5] + x_in[tid, 6] * x_in[tid, 6]
     if not ok or wp.abs(qn - 1.0) > 1.0e-3:
-        if status[tid] == STATUS_OK:
-            status[tid] = STATUS_NONFINITE_INPUT
+        if status_out[tid] == wp.static(Status.OK.value):
+            status_out[tid] = wp.static(Status.NONFINITE_INPUT.value)
         return
-    target_q[tid] = transform_from_row(x, tid)
-    target_qd[tid] = twist_from_row(x_dot, tid)
+    target_q_out[tid] = transform_from_row(x_in, tid)
+    target_qd_out[tid] = twist_from_row(x_dot_in, tid)

@@ -17,26 +17,22 @@ import torch
 import warp as wp
 
 from assembly_common.pose import quat_angle
-from warp_assembly.geometry.parts import Part, cluster_points
 from warp_assembly.sim.coupling import CouplingConfig, no_coupling
-from warp_assembly.sim.kernels import (
-    Samples,
-    StepParams,
+from warp_assembly.sim.kernels import frame_kernel, import_target_kernel
+from warp_assembly.sim.model import (
+    check_start_poses,
+    check_start_twists,
+    contact_geometry,
     export_state_kernel,
-    frame_kernel,
     import_state_kernel,
-    import_target_kernel,
+    step_params,
 )
 from warp_assembly.sim.params import SimParams
+from warp_assembly.sim.status import Status, status_name
 
 if TYPE_CHECKING:  # tasks import sim parameters; importing the task type at run time would be circular
     from warp_assembly.tasks.base import AssemblyTask
 
-STATUS_NAMES = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed", 5: "coupling",
-                6: "parked", 7: "depth_jump", 8: "wrench_out_of_range"}
-# Codes 0-5 and 7 are set by the kernel; 6 by park(), 8 here, at the boundary, before the launch.
-PARKED = 6
-STATUS_WRENCH_RANGE = 8
 # |f| [N] and |tau| [N m] of f_h beyond which an input is out of range: far above any teach device
 # (34 N / 3.4 N m toy brick, 100 N / 20 N m satellite), so they catch wrong units or a runaway controller.
 # The kernel flags excessive linear speed but not angular speed; this bound keeps |omega| <= tau / d_rot.
@@ -49,7 +45,7 @@ class SimState:
 
     x: (B, 7); x_dot: (B, 6); contact_wrench: (B, 6) total contact wrench on the active part at A's
     origin in O, averaged over the frame's substeps; max_depth: (B,) m deepest penetration;
-    contacts: (B,) number of penetrating samples; status: (B,) int32 (``STATUS_NAMES``); time: frame time (s)
+    contacts: (B,) number of penetrating samples; status: (B,) int32 (``Status`` codes); time: frame time (s)
     since the last full reset; world_time: (B,) s since each world's own reset; coupling_wrench: (B, 6)
     wrench the coupling target exerts on the active part at A's origin in O (zeros without a coupling).
     """
@@ -63,78 +59,6 @@ class SimState:
     time: float
     world_time: torch.Tensor
     coupling_wrench: torch.Tensor
-
-
-def make_samples(points: np.ndarray, cell: float, device: str) -> Samples:
-    """Cluster (P, 3) part-frame points into a Warp ``Samples`` struct on ``device``."""
-    cl = cluster_points(points, cell)
-    s = Samples()
-    s.points = wp.array(cl.points.astype(np.float32), dtype=wp.vec3, device=device)
-    s.start = wp.array(cl.start, dtype=wp.int32, device=device)
-    s.center = wp.array(cl.center.astype(np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
-    # pad the radius by the float32 rounding of the transform so culling stays conservative
-    s.radius = wp.array((cl.radius + 1e-6).astype(np.float32), dtype=wp.float32, device=device)
-    s.clusters = len(cl.radius)
-    return s
-
-
-@dataclass
-class ContactGeometry:
-    """A task's solids and clustered contact samples on one device (shared by both kernel layouts)."""
-
-    passive_shape: object
-    active_shape: object
-    active_samples: Samples
-    passive_samples: Samples
-
-
-def contact_geometry(task: AssemblyTask, device: str, cluster_cell: float | None = None) -> ContactGeometry:
-    """The active part's surface + edge samples and the passive part's edge samples, clustered with
-    ``cluster_cell`` (default ``default_cluster_cell``), and both SDFs, on ``device``."""
-    cell = cluster_cell if cluster_cell is not None else default_cluster_cell(task)
-    active_pts = np.concatenate([task.active.surface_points, task.active.edge_points])
-    return ContactGeometry(
-        passive_shape=task.passive.sdf_shape(device),
-        active_shape=task.active.sdf_shape(device),
-        active_samples=make_samples(active_pts, cell, device),
-        passive_samples=make_samples(task.passive.edge_points, cell, device),
-    )
-
-
-def default_cluster_cell(task: AssemblyTask) -> float:
-    """Broad-phase cell edge (m): 1/4 of the active part's largest extent (measured fastest on
-    peg-in-hole and the toy brick with sparse face samples: fewer, larger clusters beat tighter culling)."""
-    return max(float(np.max(task.active.mesh.extents)) / 4.0, 1e-4)
-
-
-def step_params(p: SimParams, active: Part) -> StepParams:
-    """Pack ``SimParams`` (and the active part's bounding sphere) for the kernel."""
-    sp = StepParams()
-    sp.h = p.dt
-    sp.substeps = p.substeps
-    sp.mass = p.mass
-    sp.inertia = wp.vec3(*p.inertia)
-    sp.d_lin = p.d_lin
-    sp.d_rot = p.d_rot
-    sp.k_p = p.k_p
-    sp.k_d = p.k_d
-    sp.ramp_depth = p.ramp_depth
-    sp.mu = p.mu
-    sp.c_stick = p.c_stick
-    sp.slip_velocity = p.slip_velocity
-    sp.normal_eps = p.normal_eps
-    sp.max_penetration = p.max_penetration
-    sp.max_speed = p.max_speed
-    pts = np.concatenate([active.surface_points, active.edge_points])
-    centre = 0.5 * (pts.min(0) + pts.max(0))
-    sp.bound_center = wp.vec3(*centre.astype(np.float32))
-    sp.bound_radius = float(np.linalg.norm(pts - centre, axis=1).max() + 1e-5)
-    # cluster masks are reused until the part moved 2 % of its size; `reach` bounds how far a rotation
-    # moves any sample (active samples, or passive ones within the padded bounding sphere)
-    extent = float(np.max(pts.max(0) - pts.min(0)))
-    sp.cache_pad = 0.02 * extent
-    sp.reach = float(np.linalg.norm(centre) + 2.0 * sp.bound_radius + 2.0 * sp.cache_pad)
-    return sp
 
 
 class AssemblySim:
@@ -195,8 +119,9 @@ class AssemblySim:
         self._target_q = wp.zeros(B, dtype=wp.transform, device=d)
         self._target_qd = wp.zeros(B, dtype=wp.spatial_vector, device=d)
         self._coupling_wrench = wp.zeros(B, dtype=wp.spatial_vector, device=d)
-        self._x = wp.zeros((B, 7), dtype=wp.float32, device=d)
-        self._x_dot = wp.zeros((B, 6), dtype=wp.float32, device=d)
+        # one recorded frame in export_state_kernel's (frames, B, 7) / (frames, B, 6) layout
+        self._x = wp.zeros((1, B, 7), dtype=wp.float32, device=d)
+        self._x_dot = wp.zeros((1, B, 6), dtype=wp.float32, device=d)
         self._f_h = torch.zeros(B, 6, dtype=torch.float32, device=d)
         self.time = 0.0
         self.world_time = torch.zeros(B, dtype=torch.float64, device=d)
@@ -229,23 +154,9 @@ class AssemblySim:
         idx = self._world_index(worlds)
         n = len(idx)
         x = self._as_batch(start_poses, 7, "start_poses", rows=n)
-        qn = x[:, 3:].norm(dim=1)
-        # a start is chosen by the caller, so a bad one is refused (naming its worlds) rather than flagged
-        bad = ~torch.isfinite(x).all(dim=1)
-        if bad.any():
-            raise ValueError(f"start_poses contain NaN or inf for worlds {idx[bad.nonzero()[:, 0]].tolist()[:8]}")
-        if ((qn - 1.0).abs() > 1e-3).any():
-            bad = idx[((qn - 1.0).abs() > 1e-3).nonzero()[:, 0]].tolist()[:8]
-            raise ValueError(f"start_poses quaternions must be unit [qw, qx, qy, qz]; worlds {bad} have norms "
-                             f"{qn[(qn - 1.0).abs() > 1e-3][:8].tolist()}")
+        check_start_poses(x, idx)
         xd = torch.zeros(n, 6, device=self.device) if start_twists is None else self._as_batch(start_twists, 6, "start_twists", rows=n)
-        bad = ~torch.isfinite(xd).all(dim=1)
-        if bad.any():
-            raise ValueError(f"start_twists contain NaN or inf for worlds {idx[bad.nonzero()[:, 0]].tolist()[:8]}")
-        fast = xd[:, :3].norm(dim=1) > self.params.max_speed
-        if fast.any():
-            raise ValueError(f"start_twists exceed max_speed {self.params.max_speed} m/s for worlds "
-                             f"{idx[fast.nonzero()[:, 0]].tolist()[:8]} (|v| = {xd[fast, :3].norm(dim=1)[:8].tolist()})")
+        check_start_twists(xd, idx, self.params.max_speed)
         full_x = torch.zeros(self.num_worlds, 7, device=self.device)
         full_xd = torch.zeros(self.num_worlds, 6, device=self.device)
         mask = torch.zeros(self.num_worlds, dtype=torch.int32, device=self.device)
@@ -292,7 +203,7 @@ class AssemblySim:
                 raise ValueError(f"f_h exceeds wrench_limit {self.wrench_limit} (N, N m) for worlds "
                                  f"{too_big.nonzero()[:, 0].tolist()[:16]}")
         st = wp.to_torch(self._status)
-        st.masked_fill_(too_big & (st == 0), STATUS_WRENCH_RANGE)
+        st.masked_fill_(too_big & (st == Status.OK), Status.WRENCH_OUT_OF_RANGE)
         self._f_h.copy_(f)
         f_wp = wp.from_torch(self._f_h, dtype=wp.spatial_vector)
 
@@ -303,10 +214,10 @@ class AssemblySim:
                 dim=n,
                 device=self.device,
                 inputs=[self._passive_shape, self._active_shape, self._active_samples, self._passive_samples,
-                        self._step_params, self._coupling, f_wp, self._target_q, self._target_qd],
+                        self._step_params, self._coupling, f_wp, self._target_q, self._target_qd, offset],
                 outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count,
                          self._cache_pose, self._cache_valid, self._active_masks, self._passive_masks,
-                         self._coupling_wrench, offset],
+                         self._coupling_wrench],
             )
 
         if self._pool is None:
@@ -323,12 +234,12 @@ class AssemblySim:
         return wp.to_torch(self._coupling_wrench)
 
     def flag(self, worlds, reason: str = "nonfinite_input") -> None:
-        """Mark ``worlds`` (indices (n,) or bool mask (B,)) unstable with ``reason`` (a ``STATUS_NAMES`` value):
+        """Mark ``worlds`` (indices (n,) or bool mask (B,)) unstable with ``reason`` (a ``Status.label``):
         they freeze until reset, like worlds the kernel flags. Used when a world's controller input was bad
         (e.g. :attr:`skill_model.policy.SkillPolicy.status`), and with ``"parked"`` for a finished trial (it
         then costs no more simulation and is not reported unstable). Worlds already flagged keep their first
         reason. Does not synchronise with the device."""
-        codes = {v: k for k, v in STATUS_NAMES.items() if k != 0}
+        codes = {s.label: s for s in Status if s != Status.OK}
         if reason not in codes:
             raise ValueError(f"reason must be one of {sorted(codes)}, got {reason!r}")
         st = wp.to_torch(self._status)
@@ -340,15 +251,15 @@ class AssemblySim:
         else:
             mask = torch.zeros(self.num_worlds, dtype=torch.bool, device=self.device)
             mask[self._world_index(w)] = True
-        st.masked_fill_(mask & (st == 0), codes[reason])
+        st.masked_fill_(mask & (st == Status.OK), codes[reason])
 
     def state(self) -> SimState:
         """The current frame (copies: later steps do not change a returned state)."""
         wp.launch(export_state_kernel, dim=self.num_worlds, device=self.device,
-                  inputs=[self._body_q, self._body_qd], outputs=[self._x, self._x_dot])
+                  inputs=[self._body_q, self._body_qd, 0], outputs=[self._x, self._x_dot])
         return SimState(
-            x=wp.to_torch(self._x).clone(),
-            x_dot=wp.to_torch(self._x_dot).clone(),
+            x=wp.to_torch(self._x)[0].clone(),
+            x_dot=wp.to_torch(self._x_dot)[0].clone(),
             contact_wrench=wp.to_torch(self._wrench).clone(),
             max_depth=wp.to_torch(self._depth).clamp(min=0.0),
             contacts=wp.to_torch(self._count).clone(),
@@ -382,7 +293,7 @@ class AssemblySim:
     def unstable(self) -> dict[int, str]:
         """Worlds flagged unstable, with the reason: ``{world: reason}`` (parked worlds are not unstable)."""
         st = wp.to_torch(self._status).cpu()
-        return {int(i): STATUS_NAMES[int(st[i])] for i in ((st != 0) & (st != PARKED)).nonzero()[:, 0]}
+        return {int(i): status_name(st[i]) for i in ((st != Status.OK) & (st != Status.PARKED)).nonzero()[:, 0]}
 
     def _world_index(self, worlds) -> torch.Tensor:
         B = self.num_worlds
