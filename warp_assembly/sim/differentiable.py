@@ -2,17 +2,25 @@
 
 The fused ``frame_kernel`` keeps each world's state in registers and overwrites it in place, which
 ``wp.Tape`` cannot replay. This layout computes the same linearly implicit step (eq. 3.2-3.7, the
-@wp.func's of ``contact.py``) with one launch per stage and a fresh state array per substep:
+@wp.func's of ``contact.py``) on the same model (``model.py``: samples, ``StepParams``, start checks, state
+import/export) with one launch per stage and a fresh state array per substep:
 
 1. ``base_system_kernel`` (per world): mass/damping terms and the command wrench ``f_h`` start the
-   6x6 system ``[[P, Q], [Q^T, R]] u = [b1, b2]``;
+   6x6 system ``[[P, Q], [Q^T, R]] u = [b1, b2]`` (``base_system``, and its solution ``u_free``);
 2. ``contact_kernel`` (per world and sample point): every penetrating point ``wp.atomic_add``s its
    ``J^T K J`` blocks and spring force; points of clusters that ``cluster_cull_kernel`` found out of
    reach are skipped (the fused kernel's broad phase, as integer flags outside the tape);
-3. ``solve_integrate_kernel`` (per world): 3x3-block solve and pose update into the next arrays.
+3. ``solve_integrate_kernel`` (per world): 3x3-block solve and pose update into the next arrays;
+4. ``export_state_kernel`` (``model.py``) records each frame.
 
 On the CPU, launches run their threads in order, so the sums are accumulated in the fused kernel's
-order (same clusters, damping first) and the trajectories agree to float32 rounding.
+order (same clusters, damping first) and the trajectories agree to float32 rounding. What differs from the
+fused kernel, and why: a point is a thread here, so ``scatter_point_contact`` accumulates its blocks with
+atomics as the explicit products of ``contact_stiffness`` where the fused kernel adds
+``add_point_contact``'s closed-form rank-one update in registers. One formula for both would be possible
+but changes this path's rounding (measured on peg-in-hole: 3e-8 m in x, gradients in the 5th digit), so
+the recorded fits and tests keep their numbers. The cull is recomputed every substep (no cluster cache,
+whose integer state the tape would have to replay) and there is no coupling.
 
 Warp's automatic adjoint of ``sdf_eval_normal`` is wrong (its dynamic ``for`` loop mutates the running
 minimum, which Warp's reverse pass does not replay), so ``sdf_distance_normal`` wraps it with a hand
@@ -170,7 +178,7 @@ def scatter_point_contact(
     accumulated with ``wp.atomic_add`` because every point is its own thread. The blocks are the explicit
     products ``block_top_right`` / ``block_bottom_right`` of the same ``contact_stiffness``, not the fused
     kernel's closed-form rank-one update: the two agree to float32 rounding, and taking the closed form here
-    would change every recorded gradient in the last bits (kept, see module docstring)."""
+    would change every recorded gradient in the last digits (see the module docstring)."""
     w_free = wp.spatial_top(uf) + wp.cross(wp.spatial_bottom(uf), r)
     K = contact_stiffness(d, n, v + wp.cross(w, r), w_free, prm.h, k_p, prm.k_d, prm.ramp_depth, mu, prm.c_stick,
                           prm.slip_velocity)
