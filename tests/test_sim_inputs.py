@@ -73,3 +73,16 @@ def test_bad_sim_params():
         SimParams(mu=-0.1)
     with pytest.raises(ValueError, match="substeps"):
         SimParams(substeps=0)
+
+
+def test_status_labels_are_the_reported_names():
+    """Reports and JSON keep the names they had as ``STATUS_NAMES`` (codes and strings both frozen)."""
+    from warp_assembly.sim import Status, status_name
+
+    names = {0: "ok", 1: "nonfinite_input", 2: "nonfinite_state", 3: "penetration", 4: "speed", 5: "coupling",
+             6: "parked", 7: "depth_jump", 8: "wrench_out_of_range"}
+    assert {int(s): s.label for s in Status} == names
+    assert all(status_name(code) == name for code, name in names.items())
+    assert Status.from_label("parked") is Status.PARKED
+    with pytest.raises(ValueError, match="unknown status 'tired'"):
+        Status.from_label("tired")
