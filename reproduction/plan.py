@@ -122,7 +122,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             key, figure = SWEEPS[name]
             sweep_dir = out / "5.1" / f"sweep_{name}_{family}"
             jobs.append(Job(f"sweep_{name}_{family}", "5.1", figure, (
-                "scripts/eval_skill.py", "--config-name", f"sweep/{name}", f"dataset={dataset_path(out, family)}",
+                "scripts/eval_skill.py", "--multirun", "--config-name", f"sweep/{name}", f"dataset={dataset_path(out, family)}",
                 f"{key}={_sweep_values(values)}", f"seed={_sweep_values(size['seeds'])}", f"threads={threads}",
                 *sizing, *launch, f"hydra.sweep.dir={sweep_dir}",
                 # job folders by number: the size overrides would make override_dirname too long a name

@@ -136,6 +136,8 @@ HYDRA_SMOKE = {
                                  "progress": "false", "threads": "1"},
     "analyze_dataset.py": {},
     "fit_contact_params.py": {"fit.iterations": "2", "case.frames": "10"},
+    # the pipeline on two quick jobs (tests/test_reproduce.py runs the whole smoke size)
+    "reproduce.py": {"size": "smoke", "only": "[fig5_16_tracking,timing]", "progress": "false"},
     **{f"exp_{n}.py": {"smoke": "true"} for n in ("fig5_15_waypoints", "fig5_16_tracking", "fig5_17_singularity",
                                                    "fig5_18_sliding", "fig5_19_compliance", "stability_map")},
 }
@@ -164,6 +166,7 @@ def _substitute(token: str, fx: Fixtures, n: int) -> str:
         (r"^(data/[\w.]+\.hdf5|demos\.h5|/shared/demos\.hdf5)$", ds),
         (r"^demos\.rrd$", str(fx.scratch / f"replay_{n}.rrd")),
         (r"\$s$", "2.0"),
+        (r"^docs=docs$", f"docs={fx.scratch / f'docs_{n}'}"),  # never rewrite the repository's docs/
     ]
     for pattern, repl in rules:
         token = re.sub(pattern, repl, token)

@@ -106,7 +106,7 @@ def _reproduce(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
 @pytest.mark.slow
 def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     out = tmp_path / "smoke"
-    proc = _reproduce([f"out={out}", "progress=false"], tmp_path)
+    proc = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["failed"] == []
@@ -115,7 +115,7 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     assert not [f["key"] for f in findings if f["verdict"] == "not run"]  # every job left its files
     page = (out / "results.md").read_text()
     assert "size **smoke**" in page and page.count("| **") == len(findings)
-    again = _reproduce([f"out={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
+    again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
     assert again.returncode == 0 and all(" done " in ln for ln in again.stdout.splitlines()
                                          if ln.startswith(("sweep_", "demos_", "fig5", "controller_")))
 
@@ -125,7 +125,7 @@ def test_sweep_runs_on_the_submitit_local_launcher(tmp_path):
     """The cluster path: the same sweep through hydra-submitit-launcher's local executor."""
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     out = tmp_path / "sub"
-    proc = _reproduce([f"out={out}", "progress=false", "launcher=submitit_local", "only=[demos_default,sweep_k_default]"],
+    proc = _reproduce([f"hydra.run.dir={out}", "progress=false", "launcher=submitit_local", "only=[demos_default,sweep_k_default]"],
                       tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     jobs = sorted(p.parent.name for p in (out / "5.1" / "sweep_k_default").glob("*/results.json"))

@@ -20,8 +20,8 @@ eval:
 
 hydra:
   mode: MULTIRUN
-  launcher:
-    n_jobs: 2
+  # joblib runs as many jobs side by side as there are cores (hydra.launcher.n_jobs=N to choose); the key
+  # is not set here because other launchers (submitit, ray) have no n_jobs
   sweep:
     dir: multirun/sweep_${sweep_name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}_${hydra.job.override_dirname}
