@@ -161,7 +161,6 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             f_sim = Finding(f"k_sim:{family}", "5.1.3", figure, "k = 1 cannot assemble; only k > 1 succeed; k = 4 "
                             "performs best (12 s, 20 rollouts from the fixed start)" + tag)
             if len(values) >= 2:
-                ks = [float(v) for v in values]
                 upto8 = [v for v in values if float(v) <= 8]
                 rho = spearman([float(v) for v in upto8], [loss[v] for v in upto8])
                 drop = loss[values[0]] - loss[upto8[-1]]
@@ -182,7 +181,6 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                     if any(j.variants.get("fixed") for j in all_jobs):
                         f_sim.evidence += " Fixed start: " + _rates_text(
                             {v: _rate(groups[v], short, "fixed") for v in values}, "k") + "."
-                del ks
             f_loss.figures = f_sim.figures = png
             out += [f_loss, f_sim]
         elif name == "memory":
@@ -281,6 +279,18 @@ def _json(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
+def _per_robot(f: Finding, results: dict | None, check, rule: str) -> None:
+    """Fill ``f`` from a study's ``results["robots"]``: ``check(robot, r) -> (text, [parts])`` per robot."""
+    if not results:
+        return
+    texts, parts = [], []
+    for robot, r in results["robots"].items():
+        text, ok = check(robot, r)
+        texts.append(text)
+        parts += ok
+    f.ours, f.verdict, f.evidence = "; ".join(texts), _verdict(parts), "Rule per robot: " + rule
+
+
 def check_fdcc(root: Path) -> list[Finding]:
     """Section 5.2: the mapping studies (Fig. 5.9-5.14) and the control experiments (Fig. 5.15-5.19)."""
     out = []
@@ -289,79 +299,70 @@ def check_fdcc(root: Path) -> list[Finding]:
 
     f = Finding("heatmaps", "5.2.2", STUDIES["heatmaps"], "JI decouples exactly; JT's mapping depends strongly on the "
                 "configuration; FD approaches JI as γ grows")
-    if res["heatmaps"]:
-        parts, texts = [], []
-        for robot, r in res["heatmaps"]["robots"].items():
-            m = r["mappings"]
-            fd = sorted((float(k.split("=")[1]), v["mean_offdiag_std"]) for k, v in m.items() if k.startswith("FD γ="))
-            texts.append(f"{robot}: off-diagonal std JI {m['JI']['mean_offdiag_std']:.2g}, JT "
-                         f"{m['JT']['mean_offdiag_std']:.2g}, FD γ={fd[0][0]:g}…{fd[-1][0]:g}: {fd[0][1]:.2g}…{fd[-1][1]:.2g}")
-            parts += [m["JI"]["mean_offdiag_std"] < 1e-9, spearman([g for g, _ in fd], [s for _, s in fd]) < -0.8,
-                      fd[-1][1] < m["JT"]["mean_offdiag_std"]]
-        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
-        f.evidence = "Rule per robot: JI's std ≈ 0, FD's std falls with γ (ρ < −0.8) and ends below JT's."
+    def heatmaps(robot, r):
+        m = r["mappings"]
+        fd = sorted((float(k.split("=")[1]), v["mean_offdiag_std"]) for k, v in m.items() if k.startswith("FD γ="))
+        return (f"{robot}: off-diagonal std JI {m['JI']['mean_offdiag_std']:.2g}, JT {m['JT']['mean_offdiag_std']:.2g}, "
+                f"FD γ={fd[0][0]:g}…{fd[-1][0]:g}: {fd[0][1]:.2g}…{fd[-1][1]:.2g}",
+                [m["JI"]["mean_offdiag_std"] < 1e-9, spearman([g for g, _ in fd], [x for _, x in fd]) < -0.8,
+                 fd[-1][1] < m["JT"]["mean_offdiag_std"]])
+
+    _per_robot(f, res["heatmaps"], heatmaps, "JI's std ≈ 0, FD's std falls with γ (ρ < −0.8) and ends below JT's.")
     f.figures = pngs["heatmaps"]
     out.append(f)
 
     f = Finding("singular_path", "5.2.3", STUDIES["singular_path"], "Between two singular configurations JI's σ_max "
                 "explodes, JT's σ_min degrades; FD keeps σ_max bounded while σ_min approaches JI's with γ")
-    if res["singular_path"]:
-        parts, texts = [], []
-        for robot, r in res["singular_path"]["robots"].items():
-            smax, smin = r["max_sigma_max_on_path"], r["median_sigma_min_on_path"]
-            fd = sorted((float(k.split("=")[1]), k) for k in smax if k.startswith("FD γ="))
-            fd_max = max(smax[k] for _, k in fd)
-            texts.append(f"{robot}: max σ_max JI {smax['JI']:.3g}, FD ≤ {fd_max:.3g}; median σ_min JT "
-                         f"{smin['JT']:.3g}, FD γ={fd[0][0]:g}…{fd[-1][0]:g}: {smin[fd[0][1]]:.3g}…{smin[fd[-1][1]]:.3g}, "
-                         f"JI {smin['JI']:.3g}")
-            parts += [smax["JI"] > 10 * fd_max, smin[fd[-1][1]] > smin[fd[0][1]], smin["JT"] < smin["JI"]]
-        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
-        f.evidence = "Rule per robot: JI's σ_max > 10× FD's largest; FD's σ_min rises with γ; JT's σ_min below JI's."
+    def singular_path(robot, r):
+        smax, smin = r["max_sigma_max_on_path"], r["median_sigma_min_on_path"]
+        fd = [k for _, k in sorted((float(k.split("=")[1]), k) for k in smax if k.startswith("FD γ="))]
+        fd_max = max(smax[k] for k in fd)
+        return (f"{robot}: max σ_max JI {smax['JI']:.3g}, FD ≤ {fd_max:.3g}; median σ_min JT {smin['JT']:.3g}, "
+                f"FD {fd[0]}…{fd[-1]}: {smin[fd[0]]:.3g}…{smin[fd[-1]]:.3g}, JI {smin['JI']:.3g}",
+                [smax["JI"] > 10 * fd_max, smin[fd[-1]] > smin[fd[0]], smin["JT"] < smin["JI"]])
+
+    _per_robot(f, res["singular_path"], singular_path,
+               "JI's σ_max > 10× FD's largest; FD's σ_min rises with γ; JT's σ_min below JI's.")
     f.figures = pngs["singular_path"]
     out.append(f)
 
     f = Finding("conditioning", "5.2.4", STUDIES["conditioning"], "FD escapes ill-conditioning fast in γ (≈ 75); "
                 "DLS needs a low damping α to get there")
-    if res["conditioning"]:
-        texts, parts = [], []
-        for robot, r in res["conditioning"]["robots"].items():
-            texts.append(f"{robot}: median κ below {r['target_kappa']:g} from γ = {r['fd_first_gamma_below_target']}, "
-                         f"α = {r['dls_first_alpha_below_target']}")
-            parts.append(r["fd_first_gamma_below_target"] is not None and float(r["fd_first_gamma_below_target"]) <= 100)
-        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
-        f.evidence = "Rule per robot: FD reaches the target median κ by γ ≤ 100."
+    def conditioning(robot, r):
+        gamma = r["fd_first_gamma_below_target"]
+        return (f"{robot}: median κ below {r['target_kappa']:g} from γ = {gamma}, α = {r['dls_first_alpha_below_target']}",
+                [gamma is not None and float(gamma) <= 100])
+
+    _per_robot(f, res["conditioning"], conditioning, "FD reaches the target median κ by γ ≤ 100.")
     f.figures = pngs["conditioning"]
     out.append(f)
 
     f = Finding("near_singular", "5.2.5", STUDIES["near_singular"], "Near singularities FD's manipulability rises with "
                 "γ towards JI's while its instability stays bounded; DLS's instability explodes as it nears JI")
-    if res["near_singular"]:
-        texts, parts = [], []
-        for robot, r in res["near_singular"]["robots"].items():
-            fd = sorted((float(g), v) for g, v in r["fd"].items())
-            dls = sorted((float(a), v) for a, v in r["dls"].items())
-            fd_inst = max(v["rel_instability_median"] for _, v in fd)
-            texts.append(f"{robot}: FD rel. manipulability {fd[0][1]['rel_manipulability_median']:.2g}→"
-                         f"{fd[-1][1]['rel_manipulability_median']:.2g} (γ {fd[0][0]:g}→{fd[-1][0]:g}), max rel. "
-                         f"instability {fd_inst:.3g}; DLS at α = {dls[0][0]:g}: {dls[0][1]['rel_instability_median']:.3g}")
-            parts += [fd[-1][1]["rel_manipulability_median"] > fd[0][1]["rel_manipulability_median"],
-                      dls[0][1]["rel_instability_median"] > 10 * fd_inst]
-        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
-        f.evidence = "Rule per robot: FD's manipulability rises with γ; DLS's instability at its smallest α > 10× FD's largest."
+    def near_singular(robot, r):
+        fd = sorted((float(g), v) for g, v in r["fd"].items())
+        dls = sorted((float(a), v) for a, v in r["dls"].items())
+        fd_inst = max(v["rel_instability_median"] for _, v in fd)
+        return (f"{robot}: FD rel. manipulability {fd[0][1]['rel_manipulability_median']:.2g}→"
+                f"{fd[-1][1]['rel_manipulability_median']:.2g} (γ {fd[0][0]:g}→{fd[-1][0]:g}), max rel. instability "
+                f"{fd_inst:.3g}; DLS at α = {dls[0][0]:g}: {dls[0][1]['rel_instability_median']:.3g}",
+                [fd[-1][1]["rel_manipulability_median"] > fd[0][1]["rel_manipulability_median"],
+                 dls[0][1]["rel_instability_median"] > 10 * fd_inst])
+
+    _per_robot(f, res["near_singular"], near_singular,
+               "FD's manipulability rises with γ; DLS's instability at its smallest α > 10× FD's largest.")
     f.figures = pngs["near_singular"]
     out.append(f)
 
     f = Finding("timing", "5.2.6", STUDIES["timing"], "The FD mapping ranks in the middle of the usual methods and "
                 "takes a few µs (one robot, i7-4900MQ)")
-    if res["timing"]:
-        texts, parts = [], []
-        for robot, r in res["timing"]["robots"].items():
-            t = r["median_us_per_config_batched"]
-            fd = min(v for k, v in t.items() if k.startswith("FD"))
-            texts.append(f"{robot}: batched µs/config " + ", ".join(f"{k} {v:.3g}" for k, v in t.items()))
-            parts.append(fd < max(v for k, v in t.items() if not k.startswith("FD")))
-        f.ours, f.verdict = "; ".join(texts), _verdict(parts)
-        f.evidence = "Rule per robot: the fastest FD variant is faster than the slowest other method (not last)."
+    def timing(robot, r):
+        t = r["median_us_per_config_batched"]
+        fd = min(v for k, v in t.items() if k.startswith("FD"))
+        return (f"{robot}: batched µs/config " + ", ".join(f"{k} {v:.3g}" for k, v in t.items()),
+                [fd < max(v for k, v in t.items() if not k.startswith("FD"))])
+
+    _per_robot(f, res["timing"], timing, "the fastest FD variant is faster than the slowest other method (not last).")
     f.figures = pngs["timing"]
     out.append(f)
 
