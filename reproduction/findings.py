@@ -291,80 +291,79 @@ def _per_robot(f: Finding, results: dict | None, check, rule: str) -> None:
     f.ours, f.verdict, f.evidence = "; ".join(texts), _verdict(parts), "Rule per robot: " + rule
 
 
+
+def _heatmaps(robot: str, r: dict) -> tuple[str, list[bool]]:
+    m = r["mappings"]
+    fd = sorted((float(k.split("=")[1]), v["mean_offdiag_std"]) for k, v in m.items() if k.startswith("FD γ="))
+    return (f"{robot}: off-diagonal std JI {m['JI']['mean_offdiag_std']:.2g}, JT {m['JT']['mean_offdiag_std']:.2g}, "
+            f"FD γ={fd[0][0]:g}…{fd[-1][0]:g}: {fd[0][1]:.2g}…{fd[-1][1]:.2g}",
+            [m["JI"]["mean_offdiag_std"] < 1e-9, spearman([g for g, _ in fd], [x for _, x in fd]) < -0.8,
+             fd[-1][1] < m["JT"]["mean_offdiag_std"]])
+
+
+def _singular_path(robot: str, r: dict) -> tuple[str, list[bool]]:
+    smax, smin = r["max_sigma_max_on_path"], r["median_sigma_min_on_path"]
+    fd = [k for _, k in sorted((float(k.split("=")[1]), k) for k in smax if k.startswith("FD γ="))]
+    fd_max = max(smax[k] for k in fd)
+    return (f"{robot}: max σ_max JI {smax['JI']:.3g}, FD ≤ {fd_max:.3g}; median σ_min JT {smin['JT']:.3g}, "
+            f"FD {fd[0]}…{fd[-1]}: {smin[fd[0]]:.3g}…{smin[fd[-1]]:.3g}, JI {smin['JI']:.3g}",
+            [smax["JI"] > 10 * fd_max, smin[fd[-1]] > smin[fd[0]], smin["JT"] < smin["JI"]])
+
+
+def _conditioning(robot: str, r: dict) -> tuple[str, list[bool]]:
+    gamma = r["fd_first_gamma_below_target"]
+    return (f"{robot}: median κ below {r['target_kappa']:g} from γ = {gamma}, α = {r['dls_first_alpha_below_target']}",
+            [gamma is not None and float(gamma) <= 100])
+
+
+def _near_singular(robot: str, r: dict) -> tuple[str, list[bool]]:
+    fd = sorted((float(g), v) for g, v in r["fd"].items())
+    dls = sorted((float(a), v) for a, v in r["dls"].items())
+    fd_inst = max(v["rel_instability_median"] for _, v in fd)
+    return (f"{robot}: FD rel. manipulability {fd[0][1]['rel_manipulability_median']:.2g}→"
+            f"{fd[-1][1]['rel_manipulability_median']:.2g} (γ {fd[0][0]:g}→{fd[-1][0]:g}), max rel. instability "
+            f"{fd_inst:.3g}; DLS at α = {dls[0][0]:g}: {dls[0][1]['rel_instability_median']:.3g}",
+            [fd[-1][1]["rel_manipulability_median"] > fd[0][1]["rel_manipulability_median"],
+             dls[0][1]["rel_instability_median"] > 10 * fd_inst])
+
+
+def _timing(robot: str, r: dict) -> tuple[str, list[bool]]:
+    t = r["median_us_per_config_batched"]
+    fd = min(v for k, v in t.items() if k.startswith("FD"))
+    return (f"{robot}: batched µs/config " + ", ".join(f"{k} {v:.3g}" for k, v in t.items()),
+            [fd < max(v for k, v in t.items() if not k.startswith("FD"))])
+
+
+#: the section-5.2 studies: study, section, the thesis' statement, the per-robot check, its rule
+STUDY_FINDINGS = [
+    ("heatmaps", "5.2.2", "JI decouples exactly; JT's mapping depends strongly on the "
+     "configuration; FD approaches JI as γ grows",
+     _heatmaps, "JI's std ≈ 0, FD's std falls with γ (ρ < −0.8) and ends below JT's."),
+    ("singular_path", "5.2.3", "Between two singular configurations JI's σ_max "
+     "explodes, JT's σ_min degrades; FD keeps σ_max bounded while σ_min approaches JI's with γ",
+     _singular_path, "JI's σ_max > 10× FD's largest; FD's σ_min rises with γ; JT's σ_min below JI's."),
+    ("conditioning", "5.2.4", "FD escapes ill-conditioning fast in γ (≈ 75); "
+     "DLS needs a low damping α to get there",
+     _conditioning, "FD reaches the target median κ by γ ≤ 100."),
+    ("near_singular", "5.2.5", "Near singularities FD's manipulability rises with "
+     "γ towards JI's while its instability stays bounded; DLS's instability explodes as it nears JI",
+     _near_singular, "FD's manipulability rises with γ; DLS's instability at its smallest α > 10× FD's largest."),
+    ("timing", "5.2.6", "The FD mapping ranks in the middle of the usual methods and "
+     "takes a few µs (one robot, i7-4900MQ)",
+     _timing, "the fastest FD variant is faster than the slowest other method (not last)."),
+]
+
+
 def check_fdcc(root: Path) -> list[Finding]:
     """Section 5.2: the mapping studies (Fig. 5.9-5.14) and the control experiments (Fig. 5.15-5.19)."""
     out = []
     res = {n: _json(root / "5.2" / n / "results.json") for n in [*STUDIES, *EXPERIMENTS]}
     pngs = {n: sorted((root / "5.2" / n).glob("*.png")) for n in [*STUDIES, *EXPERIMENTS]}
 
-    f = Finding("heatmaps", "5.2.2", STUDIES["heatmaps"], "JI decouples exactly; JT's mapping depends strongly on the "
-                "configuration; FD approaches JI as γ grows")
-    def heatmaps(robot, r):
-        m = r["mappings"]
-        fd = sorted((float(k.split("=")[1]), v["mean_offdiag_std"]) for k, v in m.items() if k.startswith("FD γ="))
-        return (f"{robot}: off-diagonal std JI {m['JI']['mean_offdiag_std']:.2g}, JT {m['JT']['mean_offdiag_std']:.2g}, "
-                f"FD γ={fd[0][0]:g}…{fd[-1][0]:g}: {fd[0][1]:.2g}…{fd[-1][1]:.2g}",
-                [m["JI"]["mean_offdiag_std"] < 1e-9, spearman([g for g, _ in fd], [x for _, x in fd]) < -0.8,
-                 fd[-1][1] < m["JT"]["mean_offdiag_std"]])
-
-    _per_robot(f, res["heatmaps"], heatmaps, "JI's std ≈ 0, FD's std falls with γ (ρ < −0.8) and ends below JT's.")
-    f.figures = pngs["heatmaps"]
-    out.append(f)
-
-    f = Finding("singular_path", "5.2.3", STUDIES["singular_path"], "Between two singular configurations JI's σ_max "
-                "explodes, JT's σ_min degrades; FD keeps σ_max bounded while σ_min approaches JI's with γ")
-    def singular_path(robot, r):
-        smax, smin = r["max_sigma_max_on_path"], r["median_sigma_min_on_path"]
-        fd = [k for _, k in sorted((float(k.split("=")[1]), k) for k in smax if k.startswith("FD γ="))]
-        fd_max = max(smax[k] for k in fd)
-        return (f"{robot}: max σ_max JI {smax['JI']:.3g}, FD ≤ {fd_max:.3g}; median σ_min JT {smin['JT']:.3g}, "
-                f"FD {fd[0]}…{fd[-1]}: {smin[fd[0]]:.3g}…{smin[fd[-1]]:.3g}, JI {smin['JI']:.3g}",
-                [smax["JI"] > 10 * fd_max, smin[fd[-1]] > smin[fd[0]], smin["JT"] < smin["JI"]])
-
-    _per_robot(f, res["singular_path"], singular_path,
-               "JI's σ_max > 10× FD's largest; FD's σ_min rises with γ; JT's σ_min below JI's.")
-    f.figures = pngs["singular_path"]
-    out.append(f)
-
-    f = Finding("conditioning", "5.2.4", STUDIES["conditioning"], "FD escapes ill-conditioning fast in γ (≈ 75); "
-                "DLS needs a low damping α to get there")
-    def conditioning(robot, r):
-        gamma = r["fd_first_gamma_below_target"]
-        return (f"{robot}: median κ below {r['target_kappa']:g} from γ = {gamma}, α = {r['dls_first_alpha_below_target']}",
-                [gamma is not None and float(gamma) <= 100])
-
-    _per_robot(f, res["conditioning"], conditioning, "FD reaches the target median κ by γ ≤ 100.")
-    f.figures = pngs["conditioning"]
-    out.append(f)
-
-    f = Finding("near_singular", "5.2.5", STUDIES["near_singular"], "Near singularities FD's manipulability rises with "
-                "γ towards JI's while its instability stays bounded; DLS's instability explodes as it nears JI")
-    def near_singular(robot, r):
-        fd = sorted((float(g), v) for g, v in r["fd"].items())
-        dls = sorted((float(a), v) for a, v in r["dls"].items())
-        fd_inst = max(v["rel_instability_median"] for _, v in fd)
-        return (f"{robot}: FD rel. manipulability {fd[0][1]['rel_manipulability_median']:.2g}→"
-                f"{fd[-1][1]['rel_manipulability_median']:.2g} (γ {fd[0][0]:g}→{fd[-1][0]:g}), max rel. instability "
-                f"{fd_inst:.3g}; DLS at α = {dls[0][0]:g}: {dls[0][1]['rel_instability_median']:.3g}",
-                [fd[-1][1]["rel_manipulability_median"] > fd[0][1]["rel_manipulability_median"],
-                 dls[0][1]["rel_instability_median"] > 10 * fd_inst])
-
-    _per_robot(f, res["near_singular"], near_singular,
-               "FD's manipulability rises with γ; DLS's instability at its smallest α > 10× FD's largest.")
-    f.figures = pngs["near_singular"]
-    out.append(f)
-
-    f = Finding("timing", "5.2.6", STUDIES["timing"], "The FD mapping ranks in the middle of the usual methods and "
-                "takes a few µs (one robot, i7-4900MQ)")
-    def timing(robot, r):
-        t = r["median_us_per_config_batched"]
-        fd = min(v for k, v in t.items() if k.startswith("FD"))
-        return (f"{robot}: batched µs/config " + ", ".join(f"{k} {v:.3g}" for k, v in t.items()),
-                [fd < max(v for k, v in t.items() if not k.startswith("FD"))])
-
-    _per_robot(f, res["timing"], timing, "the fastest FD variant is faster than the slowest other method (not last).")
-    f.figures = pngs["timing"]
-    out.append(f)
+    for name, section, thesis, check, rule in STUDY_FINDINGS:
+        f = Finding(name, section, STUDIES[name], thesis, figures=pngs[name])
+        _per_robot(f, res[name], check, rule)
+        out.append(f)
 
     f = Finding("fig5_15", "5.2.7", EXPERIMENTS["fig5_15_waypoints"], "FD follows straight lines between waypoints; "
                 "JT deviates from them")
