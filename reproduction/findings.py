@@ -354,6 +354,64 @@ STUDY_FINDINGS = [
 ]
 
 
+
+def _fig5_15(r: dict) -> tuple[str, list[bool]]:
+    fd, jt = r["fd"]["max_path_deviation_m"], r["jt"]["max_path_deviation_m"]
+    return f"max deviation FD {1e3 * fd:.2f} mm, JT {1e3 * jt:.2f} mm", [fd < 0.5 * jt]
+
+
+def _fig5_16(r: dict) -> tuple[str, list[bool]]:
+    gains = sorted((float(k.split("=")[1]), v["rms_translation_m"]) for k, v in r.items() if k.startswith("k_p="))
+    return (", ".join(f"K_P={g:g}: {1e3 * e:.3g} mm" for g, e in gains),
+            [all(b < a for (_, a), (_, b) in zip(gains, gains[1:]))])
+
+
+def _fig5_17(r: dict) -> tuple[str, list[bool]]:
+    ch = {m: r[m]["peak_velocity_change_per_cycle_rad_s"] for m in ("fd", "dls", "ji")}
+    return (", ".join(f"{m.upper()} {v:.3g} rad/s per cycle" for m, v in ch.items()),
+            [ch["ji"] > 3 * ch["fd"], ch["fd"] < 3 * ch["dls"]])
+
+
+def _fig5_18(r: dict) -> tuple[str, list[bool]] | str:
+    if "sliding_fz_mean_N" not in r:
+        return "the smoke size stops before contact"
+    return (f"f_z {r['sliding_fz_mean_N']:.2f} ± {r['sliding_fz_std_N']:.2f} N while sliding, |f_x|/f_z "
+            f"{r['friction_ratio_fx_over_fz']:.3f}, slid {r['slide_distance_m']:.2f} m",
+            [abs(r["sliding_fz_mean_N"] - 20.0) < 1.0, r["slide_distance_m"] > 0.05])
+
+
+def _fig5_19(r: dict) -> tuple[str, list[bool]] | str:
+    if not r["pushes"]:
+        return "the smoke size runs no push"
+    pushes = r["pushes"]
+    errs = [abs(abs(p["displacement_m"]) - abs(p["expected_F_over_K_m"])) / abs(p["expected_F_over_K_m"]) for p in pushes]
+    return (", ".join(f"{p['axis']}: {1e3 * p['displacement_m']:.2f} mm (F/K {1e3 * p['expected_F_over_K_m']:.2f})"
+                      for p in pushes) + f"; largest error {100 * max(errs):.2f} %", [e < 0.02 for e in errs])
+
+
+def _stability_map(r: dict) -> tuple[str, list[bool]]:
+    ratios = {k: v["median_ratio_to_theory"] for k, v in r.items() if isinstance(v, dict) and "median_ratio_to_theory" in v}
+    return (", ".join(f"{k}: {v:.2f}" for k, v in ratios.items()) + " (simulated / theory, median over stiffness)",
+            [v is not None and 0.5 <= v <= 1.05 for v in ratios.values()])
+
+
+#: the section-5.2 control experiments: experiment, section, the thesis' statement, the check, its rule
+EXPERIMENT_FINDINGS = [
+    ("fig5_15_waypoints", "5.2.7", "FD follows straight lines between waypoints; JT deviates from them",
+     _fig5_15, "FD's largest deviation below half of JT's."),
+    ("fig5_16_tracking", "5.2.7", "The tracking error of a moving target falls as K_P grows",
+     _fig5_16, "RMS translation error strictly falling with K_P."),
+    ("fig5_17_singularity", "5.2.7", "Pulled into a singularity FD's joint commands stay smooth like DLS's, JI's spike",
+     _fig5_17, "JI's largest per-cycle velocity change > 3× FD's, FD's < 3× DLS's."),
+    ("fig5_18_sliding", "5.2.8", "Force control holds 20 N while sliding along a surface, friction as expected",
+     _fig5_18, "mean sliding f_z within 20 ± 1 N, over a slide of > 5 cm."),
+    ("fig5_19_compliance", "5.2.9", "Compliance control yields the displacement F / K of a virtual spring to a "
+     "person's push", _fig5_19, "every push within 2 % of F/K."),
+    ("stability_map", "5.2.8", "(ours) the largest stable force gain follows the linear theory "
+     "K_P,max = 1/(k dt² Λ⁻¹_zz) at every rate", _stability_map, "the median ratio within [0.5, 1.05] at each rate."),
+]
+
+
 def check_fdcc(root: Path) -> list[Finding]:
     """Section 5.2: the mapping studies (Fig. 5.9-5.14) and the control experiments (Fig. 5.15-5.19)."""
     out = []
@@ -365,78 +423,16 @@ def check_fdcc(root: Path) -> list[Finding]:
         _per_robot(f, res[name], check, rule)
         out.append(f)
 
-    f = Finding("fig5_15", "5.2.7", EXPERIMENTS["fig5_15_waypoints"], "FD follows straight lines between waypoints; "
-                "JT deviates from them")
-    r = res["fig5_15_waypoints"]
-    if r:
-        fd, jt = r["fd"]["max_path_deviation_m"], r["jt"]["max_path_deviation_m"]
-        f.ours = f"max deviation FD {1e3 * fd:.2f} mm, JT {1e3 * jt:.2f} mm"
-        f.verdict = "holds" if fd < 0.5 * jt else "does not"
-        f.evidence = "Rule: FD's deviation below half of JT's."
-    f.figures = pngs["fig5_15_waypoints"]
-    out.append(f)
-
-    f = Finding("fig5_16", "5.2.7", EXPERIMENTS["fig5_16_tracking"], "The tracking error of a moving target falls as "
-                "K_P grows")
-    r = res["fig5_16_tracking"]
-    if r:
-        gains = sorted((float(k.split("=")[1]), v["rms_translation_m"]) for k, v in r.items() if k.startswith("k_p="))
-        f.ours = ", ".join(f"K_P={g:g}: {1e3 * e:.3g} mm" for g, e in gains)
-        f.verdict = "holds" if all(b < a for (_, a), (_, b) in zip(gains, gains[1:])) else "does not"
-        f.evidence = "Rule: RMS translation error strictly falling with K_P."
-    f.figures = pngs["fig5_16_tracking"]
-    out.append(f)
-
-    f = Finding("fig5_17", "5.2.7", EXPERIMENTS["fig5_17_singularity"], "Pulled into a singularity FD's joint "
-                "commands stay smooth like DLS's, JI's spike")
-    r = res["fig5_17_singularity"]
-    if r:
-        ch = {m: r[m]["peak_velocity_change_per_cycle_rad_s"] for m in ("fd", "dls", "ji")}
-        f.ours = ", ".join(f"{m.upper()} {v:.3g} rad/s per cycle" for m, v in ch.items())
-        f.verdict = _verdict([ch["ji"] > 3 * ch["fd"], ch["fd"] < 3 * ch["dls"]])
-        f.evidence = "Rule: JI's largest per-cycle velocity change > 3× FD's, FD's < 3× DLS's."
-    f.figures = pngs["fig5_17_singularity"]
-    out.append(f)
-
-    f = Finding("fig5_18", "5.2.8", EXPERIMENTS["fig5_18_sliding"], "Force control holds 20 N while sliding along a "
-                "surface, friction as expected")
-    r = res["fig5_18_sliding"]
-    if r and "sliding_fz_mean_N" in r:
-        f.ours = (f"f_z {r['sliding_fz_mean_N']:.2f} ± {r['sliding_fz_std_N']:.2f} N while sliding, |f_x|/f_z "
-                  f"{r['friction_ratio_fx_over_fz']:.3f}, slid {r['slide_distance_m']:.2f} m")
-        f.verdict = "holds" if abs(r["sliding_fz_mean_N"] - 20.0) < 1.0 and r["slide_distance_m"] > 0.05 else "does not"
-        f.evidence = "Rule: mean sliding f_z within 20 ± 1 N over a slide of > 5 cm."
-    elif r:
-        f.verdict, f.evidence = "inconclusive", "the smoke size stops before contact"
-    f.figures = pngs["fig5_18_sliding"]
-    out.append(f)
-
-    f = Finding("fig5_19", "5.2.9", EXPERIMENTS["fig5_19_compliance"], "Compliance control yields the displacement "
-                "F / K of a virtual spring to a person's push")
-    r = res["fig5_19_compliance"]
-    if r and r["pushes"]:
-        errs = [abs(abs(p["displacement_m"]) - abs(p["expected_F_over_K_m"])) / abs(p["expected_F_over_K_m"])
-                for p in r["pushes"]]
-        f.ours = ", ".join(f"{p['axis']}: {1e3 * p['displacement_m']:.2f} mm (F/K {1e3 * p['expected_F_over_K_m']:.2f})"
-                           for p in r["pushes"])
-        f.verdict = "holds" if max(errs) < 0.02 else "does not"
-        f.evidence = f"largest relative error {100 * max(errs):.2f} %. Rule: every push within 2 % of F/K."
-    elif r:
-        f.verdict, f.evidence = "inconclusive", "the smoke size runs no push"
-    f.figures = pngs["fig5_19_compliance"]
-    out.append(f)
-
-    f = Finding("stability_map", "5.2.8", EXPERIMENTS["stability_map"], "(ours) the largest stable force gain follows "
-                "the linear theory K_P,max = 1/(k dt² Λ⁻¹_zz) at every rate")
-    r = res["stability_map"]
-    if r:
-        ratios = {k: v["median_ratio_to_theory"] for k, v in r.items() if isinstance(v, dict) and "median_ratio_to_theory" in v}
-        f.ours = ", ".join(f"{k}: {v:.2f}" for k, v in ratios.items()) + " (simulated / theory, median over stiffness)"
-        ok = [v is not None and 0.5 <= v <= 1.05 for v in ratios.values()]
-        f.verdict = _verdict(ok) if ok else "not run"
-        f.evidence = "Rule: the median ratio within [0.5, 1.05] at each rate."
-    f.figures = pngs["stability_map"]
-    out.append(f)
+    for name, section, thesis, check, rule in EXPERIMENT_FINDINGS:
+        f = Finding(name, section, EXPERIMENTS[name], thesis, figures=pngs[name])
+        if res[name]:
+            got = check(res[name])
+            if isinstance(got, str):
+                f.verdict, f.evidence = "inconclusive", got
+            else:
+                f.ours, parts = got
+                f.verdict, f.evidence = (_verdict(parts) if parts else "not run"), "Rule: " + rule
+        out.append(f)
     return out
 
 
