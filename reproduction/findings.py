@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from reproduction.figures import plot_sweep_summary
 from reproduction.plan import CONTROLLERS, EXPERIMENTS, STUDIES, SWEEPS, dataset_path
 from reproduction.stats import Rate, bootstrap_rate, spearman
 
@@ -144,6 +145,18 @@ def _order(values: Sequence[str], key: str) -> list[str]:
     return sorted(values, key=float)
 
 
+def _summary_figure(sweep_dir: Path, title: str, key: str, values: list[str], groups: dict[str, list[SweepJob]]) -> Path:
+    """``summary.png`` of a sweep: learning curves with seed bands, success with intervals per evaluation."""
+    short, long = _limits([j for v in values for j in groups[v]])
+    rates = {f"mixed {short}": {v: _rate(groups[v], short) for v in values},
+             f"mixed {long}": {v: _rate(groups[v], long) for v in values}}
+    for variant in sorted({name for v in values for j in groups[v] for name in j.variants}):
+        rates[f"{variant} {short if variant == 'fixed' else long}"] = {
+            v: _rate(groups[v], short if variant == "fixed" else long, variant) for v in values}
+    curves = {v: [j.curve for j in groups[v]] for v in values}
+    return plot_sweep_summary(title, key.split(".")[-1], values, curves, rates, sweep_dir / "summary.png")
+
+
 def check_sweeps(root: Path, family: str) -> list[Finding]:
     """Section 5.1 (Fig. 5.4-5.7 and the baselines) for the sweeps of operator ``family``."""
     out = []
@@ -151,10 +164,12 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
     for name, (key, figure) in SWEEPS.items():
         sweep_dir = root / "5.1" / f"sweep_{name}_{family}"
         groups = _by_value(load_sweep(sweep_dir, key)) if sweep_dir.is_dir() else {}
-        png = [sweep_dir / "sweep.png"] if (sweep_dir / "sweep.png").is_file() else []
         values = _order(list(groups), key)
         loss = {v: _loss(groups[v]) for v in values}
         all_jobs = [j for v in values for j in groups[v]]
+        png = [sweep_dir / "sweep.png"] if (sweep_dir / "sweep.png").is_file() else []
+        if all_jobs:
+            png.insert(0, _summary_figure(sweep_dir, f"{figure}: {name} sweep{tag}", key, values, groups))
         if name == "k":
             f_loss = Finding(f"k_loss:{family}", "5.1.3", figure, "More mixture components lower the held-out loss, "
                              "saturating after k = 8 (k = 1, 2 with 50·10³, 30·10³ parameters, the rest 15·10³)" + tag)
