@@ -26,6 +26,7 @@ from warp_assembly.demos.dataset import DemoDataset, load_demos
 from warp_assembly.tasks.library import make_task
 from warp_assembly.viz.rerun_log import record_batch
 
+#: Hydra flags that take a value (the value is not the positional checkpoint)
 VALUE_FLAGS = {"--config-name", "-cn", "--config-path", "-cp", "--config-dir", "-cd", "--cfg", "-c", "--package", "-p",
                "--experimental-rerun", "--info", "-i"}
 
@@ -40,8 +41,6 @@ def rewrite_positional(argv: list[str]) -> list[str]:
         else:
             out.append(f"checkpoint={Path(a).resolve()}")
     return out
-
-
 
 
 def select_demos(data: DemoDataset, train_mask: str, valid_mask: str) -> tuple[list, list]:
@@ -85,7 +84,7 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
     trained = [r for r in curve if r["iteration"] > 0]
     plateau_s, plateau_it = time_to_plateau(curve)
     wall = curve[-1]["wall_s"]
-    results = {
+    return {
         "dataset": str(dataset),
         "train_mask": str(cfg.train_mask),
         "train_demos": len(train_demos),
@@ -107,7 +106,6 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
         "curve_csv": str(result.curve_csv),
         "curve_png": str(result.curve_png),
     }
-    return results
 
 
 def _starts(task, kind: str, n: int, seed: int) -> torch.Tensor:
