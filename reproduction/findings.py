@@ -234,11 +234,12 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                 _, long = _limits(all_jobs)
                 rates = {v: _rate(groups[v], long) for v in values}
                 best = max(values, key=lambda v: rates[v].value)
+                good = 0.5 * rates[best].value  # "a good input": at least half the best model's rate
                 parts = {"x,ẋ,f_h as good as the best": rates[full].overlaps(rates[best]),
-                         "x alone succeeds": "x" in rates and rates["x"].value > 0,
-                         "ẋ alone succeeds": "x_dot" in rates and rates["x_dot"].value > 0}
-                _success_finding(f_sim, rates, parts, f"success within {long} on the reported mixed starts "
-                                 "(thesis ẋ alone: 56 %).")
+                         "x alone good": "x" in rates and rates["x"].high >= good,
+                         "ẋ alone good": "x_dot" in rates and rates["x_dot"].high >= good}
+                _success_finding(f_sim, rates, parts, f"success within {long} on the reported mixed starts; "
+                                 "'good' = interval reaches half the best rate (thesis ẋ alone: 56 %).")
             f_loss.figures = f_sim.figures = png
             out += [f_loss, f_sim]
         elif name == "quality":

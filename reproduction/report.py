@@ -10,26 +10,11 @@ from pathlib import Path
 from assembly_common.atomic_io import atomic_write_text
 from reproduction.findings import VERDICTS, Finding
 from reproduction.runner import Outcome
+from reproduction.version import code_version
 
 
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
-
-
-def code_version() -> str:
-    """The repository's commit (with ``+dirty`` when it has uncommitted changes), or ``unknown``."""
-    import subprocess
-
-    from reproduction.plan import ROOT
-
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                             check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True).stdout.strip()
-        return rev + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path: Path, size: str, size_cfg: dict,
@@ -77,9 +62,10 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
             rel = Path(shutil.os.path.relpath(figures_dir / name, path.parent))
             lines.append(f"**{f.figure}** ({f.key}): ![{f.key}]({rel.as_posix()})")
             lines.append("")
-    lines += ["## Jobs", "", "| job | section | status | wall [s] | log |", "|---|---|---|---|---|"]
+    lines += ["## Jobs", "", "| job | section | status | wall [s] this run | ran at commit | log |",
+              "|---|---|---|---|---|---|"]
     for o in outcomes:
-        lines.append(f"| {o.job.name} | {o.job.section} | {o.status} | {o.wall_s:.0f} | `{o.log}` |")
+        lines.append(f"| {o.job.name} | {o.job.section} | {o.status} | {o.wall_s:.0f} | {o.version} | `{o.log}` |")
     if wall_s is not None:
         lines += ["", f"This run took {wall_s:.0f} s of wall time (jobs already done are not counted again)."]
     atomic_write_text(path, "\n".join(lines) + "\n")

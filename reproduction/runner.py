@@ -11,7 +11,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from assembly_common.atomic_io import atomic_write_text
 from reproduction.plan import ROOT, Job, gather_command
+from reproduction.version import code_version
+
+#: written into a job's folder when it finishes: the commit of the code that ran it
+VERSION_FILE = "reproduce_version.txt"
 
 
 @dataclass
@@ -23,6 +28,12 @@ class Outcome:
     wall_s: float
     log: Path
 
+    @property
+    def version(self) -> str:
+        """The commit that ran the job (``—`` if it predates the version file)."""
+        path = self.job.out / VERSION_FILE
+        return path.read_text().strip() if path.is_file() else "—"
+
 
 def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = True) -> list[Outcome]:
     """Run every job of ``jobs`` that is not done; a failing job is logged and the others still run.
@@ -33,6 +44,7 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
     logs.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     outcomes = []
+    version = code_version()
     bar = tqdm(jobs, desc="reproduce", unit="job", disable=not progress)
     for job in bar:
         log = logs / f"{job.name}.log"
@@ -54,5 +66,7 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
                     fh.write(f"exit status {rc}\n")
                     ok = False
                     break
+        if ok and job.done:
+            atomic_write_text(job.out / VERSION_FILE, version + "\n")
         outcomes.append(Outcome(job, "ran" if ok and job.done else "failed", time.perf_counter() - t0, log))
     return outcomes
