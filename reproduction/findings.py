@@ -167,9 +167,8 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
         values = _order(list(groups), key)
         loss = {v: _loss(groups[v]) for v in values}
         all_jobs = [j for v in values for j in groups[v]]
-        png = [sweep_dir / "sweep.png"] if (sweep_dir / "sweep.png").is_file() else []
-        if all_jobs:
-            png.insert(0, _summary_figure(sweep_dir, f"{figure}: {name} sweep{tag}", key, values, groups))
+        # the run folder also holds plot_sweep's sweep.png (per-job curves and final-distance boxplots)
+        png = [_summary_figure(sweep_dir, f"{figure}: {name} sweep{tag}", key, values, groups)] if all_jobs else []
         if name == "k":
             f_loss = Finding(f"k_loss:{family}", "5.1.3", figure, "More mixture components lower the held-out loss, "
                              "saturating after k = 8 (k = 1, 2 with 50·10³, 30·10³ parameters, the rest 15·10³)" + tag)
@@ -322,7 +321,7 @@ def _singular_path(robot: str, r: dict) -> tuple[str, list[bool]]:
     fd = [k for _, k in sorted((float(k.split("=")[1]), k) for k in smax if k.startswith("FD γ="))]
     fd_max = max(smax[k] for k in fd)
     return (f"{robot}: max σ_max JI {smax['JI']:.3g}, FD ≤ {fd_max:.3g}; median σ_min JT {smin['JT']:.3g}, "
-            f"FD {fd[0]}…{fd[-1]}: {smin[fd[0]]:.3g}…{smin[fd[-1]]:.3g}, JI {smin['JI']:.3g}",
+            f"{fd[0]}…{fd[-1]}: {smin[fd[0]]:.3g}…{smin[fd[-1]]:.3g}, JI {smin['JI']:.3g}",
             [smax["JI"] > 10 * fd_max, smin[fd[-1]] > smin[fd[0]], smin["JT"] < smin["JI"]])
 
 

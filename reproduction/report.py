@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import shutil
+import os
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
-from assembly_common.atomic_io import atomic_write_text
+from assembly_common.atomic_io import atomic_write_bytes, atomic_write_text
 from reproduction.findings import VERDICTS, Finding
 from reproduction.runner import Outcome
 from reproduction.version import code_version
@@ -15,6 +15,18 @@ from reproduction.version import code_version
 
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
+
+
+def _small_copy(src: Path, dst: Path, max_width: int = 760) -> None:
+    """Copy a PNG for the docs, scaled down to ``max_width`` pixels and palette-quantised (a few tens of kB)."""
+    from PIL import Image
+
+    with Image.open(src) as im:
+        im = im.convert("RGB")
+        if im.width > max_width:
+            im = im.resize((max_width, round(im.height * max_width / im.width)), Image.LANCZOS)
+        im = im.quantize(colors=128)
+        atomic_write_bytes(dst, lambda fh: im.save(fh, format="PNG", optimize=True))
 
 
 def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path: Path, size: str, size_cfg: dict,
@@ -58,14 +70,17 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
                 continue
             seen.add(png)
             name = f"{f.key.replace(':', '_')}_{png.stem}.png"
-            shutil.copyfile(png, figures_dir / name)
-            rel = Path(shutil.os.path.relpath(figures_dir / name, path.parent))
+            _small_copy(png, figures_dir / name)
+            rel = Path(os.path.relpath(figures_dir / name, path.parent))
             lines.append(f"**{f.figure}** ({f.key}): ![{f.key}]({rel.as_posix()})")
             lines.append("")
-    lines += ["## Jobs", "", "| job | section | status | wall [s] this run | ran at commit | log |",
-              "|---|---|---|---|---|---|"]
+    lines += ["## Jobs", "", "| job | section | status now | wall [s] when it ran | ran at commit |",
+              "|---|---|---|---|---|"]
     for o in outcomes:
-        lines.append(f"| {o.job.name} | {o.job.section} | {o.status} | {o.wall_s:.0f} | {o.version} | `{o.log}` |")
+        rec = o.record
+        wall = rec.get("wall_s", o.wall_s if o.status == "ran" else None)
+        lines.append(f"| {o.job.name} | {o.job.section} | {o.status} | {'—' if wall is None else f'{wall:.0f}'} | "
+                     f"{rec.get('commit', '—')} |")
     if wall_s is not None:
         lines += ["", f"This run took {wall_s:.0f} s of wall time (jobs already done are not counted again)."]
     atomic_write_text(path, "\n".join(lines) + "\n")

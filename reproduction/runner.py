@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import time
@@ -11,12 +12,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from assembly_common.atomic_io import atomic_write_text
+from assembly_common.results import write_json
 from reproduction.plan import ROOT, Job, gather_command
 from reproduction.version import code_version
 
-#: written into a job's folder when it finishes: the commit of the code that ran it
-VERSION_FILE = "reproduce_version.txt"
+#: written into a job's folder when it finishes: the commit of the code that ran it and its wall time
+RECORD_FILE = "reproduce_job.json"
 
 
 @dataclass
@@ -29,10 +30,10 @@ class Outcome:
     log: Path
 
     @property
-    def version(self) -> str:
-        """The commit that ran the job (``—`` if it predates the version file)."""
-        path = self.job.out / VERSION_FILE
-        return path.read_text().strip() if path.is_file() else "—"
+    def record(self) -> dict:
+        """``{"commit", "wall_s"}`` of the run that finished the job (empty if it predates the record)."""
+        path = self.job.out / RECORD_FILE
+        return json.loads(path.read_text()) if path.is_file() else {}
 
 
 def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = True) -> list[Outcome]:
@@ -67,6 +68,6 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
                     ok = False
                     break
         if ok and job.done:
-            atomic_write_text(job.out / VERSION_FILE, version + "\n")
+            write_json(job.out / RECORD_FILE, {"commit": version, "wall_s": round(time.perf_counter() - t0, 1)})
         outcomes.append(Outcome(job, "ran" if ok and job.done else "failed", time.perf_counter() - t0, log))
     return outcomes
