@@ -75,11 +75,8 @@ class SurfaceConfig:
 
 @wp.kernel
 def tool_contact_kernel(
+    # Model:
     shape: SdfShape,
-    p_E: wp.array(dtype=wp.vec3),
-    R_E: wp.array(dtype=wp.mat33),
-    v_E: wp.array(dtype=wp.vec3),
-    w_E: wp.array(dtype=wp.vec3),
     stiffness: wp.array(dtype=float),
     points: wp.array(dtype=wp.vec3),
     damping: float,
@@ -88,24 +85,31 @@ def tool_contact_kernel(
     stribeck_velocity: float,
     stick_damping: float,
     slip_velocity: float,
-    wrench: wp.array(dtype=wp.spatial_vector),
-    gap: wp.array(dtype=float),
+    # Data in:
+    p_E_in: wp.array(dtype=wp.vec3),
+    R_E_in: wp.array(dtype=wp.mat33),
+    v_E_in: wp.array(dtype=wp.vec3),
+    w_E_in: wp.array(dtype=wp.vec3),
+    # Data out:
+    wrench_out: wp.array(dtype=wp.spatial_vector),
+    gap_out: wp.array(dtype=float),
 ):
+    """Contact wrench (at E, base axes) and smallest signed gap of each tool's sample points against the surface."""
     b = wp.tid()
     f_sum = wp.vec3()
     t_sum = wp.vec3()
     d_min = float(1.0e6)
     k = stiffness[b]
     for i in range(points.shape[0]):
-        r = R_E[b] * points[i]
-        p = p_E[b] + r
+        r = R_E_in[b] * points[i]
+        p = p_E_in[b] + r
         dn = sdf_eval_normal(shape, p, 1.0e-4)
         d = dn[3]
         d_min = wp.min(d_min, d)
         if d < 0.0:
             n = wp.vec3(dn[0], dn[1], dn[2])
             depth = -d
-            w = v_E[b] + wp.cross(w_E[b], r)
+            w = v_E_in[b] + wp.cross(w_E_in[b], r)
             vn = wp.dot(w, n)
             wt = w - vn * n
             mu = mu_kinetic + (mu_static - mu_kinetic) * wp.exp(-wp.length(wt) / stribeck_velocity)
@@ -116,8 +120,8 @@ def tool_contact_kernel(
             f = lam * n - K * wt
             f_sum = f_sum + f
             t_sum = t_sum + wp.cross(r, f)
-    wrench[b] = wp.spatial_vector(f_sum, t_sum)
-    gap[b] = d_min
+    wrench_out[b] = wp.spatial_vector(f_sum, t_sum)
+    gap_out[b] = d_min
 
 
 class ToolContact:
@@ -159,9 +163,9 @@ class ToolContact:
         gap = torch.empty(B, **f32)
         s = self.surface
         wp.launch(tool_contact_kernel, dim=B, device=self._wp, inputs=[
-            self._shape, wp.from_torch(p, dtype=wp.vec3), wp.from_torch(R, dtype=wp.mat33),
+            self._shape, wp.from_torch(stiffness.to(torch.float32).contiguous()), self._points, s.damping,
+            s.mu_static, s.mu_kinetic, s.stribeck_velocity, s.stick_damping, s.slip_velocity,
+            wp.from_torch(p, dtype=wp.vec3), wp.from_torch(R, dtype=wp.mat33),
             wp.from_torch(v, dtype=wp.vec3), wp.from_torch(w, dtype=wp.vec3),
-            wp.from_torch(stiffness.to(torch.float32).contiguous()), self._points, s.damping, s.mu_static,
-            s.mu_kinetic, s.stribeck_velocity, s.stick_damping, s.slip_velocity,
         ], outputs=[wp.from_torch(out, dtype=wp.spatial_vector), wp.from_torch(gap)])
         return out.to(T_B_E.dtype), gap.to(T_B_E.dtype)

@@ -306,24 +306,35 @@ def sdf_eval(shape: SdfShape, p: wp.vec3) -> float:
 
 
 @wp.kernel
-def sdf_eval_kernel(shape: SdfShape, points: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.float32)):
+def sdf_eval_kernel(
+    # Model:
+    shape: SdfShape,
+    # Data in:
+    points_in: wp.array(dtype=wp.vec3),
+    # Data out:
+    distance_out: wp.array(dtype=wp.float32),
+):
+    """Signed distance (m) of each point to the shape."""
     tid = wp.tid()
-    out[tid] = sdf_eval(shape, points[tid])
+    distance_out[tid] = sdf_eval(shape, points_in[tid])
 
 
 @wp.kernel
 def mesh_sdf_grid_kernel(
+    # Model:
     mesh: wp.uint64,
     origin: wp.vec3,
     spacing: float,
     max_dist: float,
-    grid: wp.array3d(dtype=wp.float32),
+    # Data out:
+    grid_out: wp.array3d(dtype=wp.float32),
 ):
+    """Dense signed-distance grid of a closed mesh (winding-number sign), clamped at ``max_dist`` (m)."""
     i, j, k = wp.tid()
     p = origin + wp.vec3(float(i), float(j), float(k)) * spacing
     q = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist)
     if q.result:
         closest = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
-        grid[i, j, k] = q.sign * wp.length(p - closest)
+        grid_out[i, j, k] = q.sign * wp.length(p - closest)
     else:
-        grid[i, j, k] = max_dist
+        grid_out[i, j, k] = max_dist
