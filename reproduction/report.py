@@ -51,10 +51,11 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
         f"Size `{size}`: {size_cfg.get('description', '')}",
         "",
         "Success rates are the mean over training seeds with a 95 % bootstrap interval over seeds and starts "
-        "(`reproduction/stats.py`). Section-5.1 success is measured on held-out mixed starts from the seeds listed "
-        "below; the thesis' fixed start is an extra evaluation (`variants`). Choices made by looking at results "
-        "(strength, stride, dataset, operator family) were screened on seed-1 starts (docs/skill_studies.md), "
-        "which the reported seeds exclude.",
+        "(`reproduction/stats.py`). Section-5.1 models are trained and evaluated on held-out mixed starts with seeds "
+        f"{size_cfg.get('seeds')} (operators: {', '.join(size_cfg.get('sweep_families', []))}); the thesis' fixed start "
+        "is an extra evaluation (`variants`). Choices made by looking at results (strength, stride, dataset, "
+        "operator family) were screened on seed-1 starts (docs/skill_studies.md), which is never a reported seed. "
+        "How to read the verdicts that do not hold: docs/reproduction.md.",
         "",
         "| § | figure | thesis | ours | verdict | rule and evidence |",
         "|---|---|---|---|---|---|",
