@@ -26,10 +26,10 @@ sizes:
     experiments: smoke
     controller: {trials: 2, batch: 2, time_limit: 0.2}
   reduced:
-    description: "one training seed, 300 demonstrations, 5000 iterations, 200 mixed starts: trends, not the thesis' numbers."
-    demos: {default: 300}
+    description: "one training seed, 300 demonstrations per operator family (default, hasty), 5000 iterations, 200 mixed starts: trends, not the thesis' numbers."
+    demos: {default: 300, hasty: 300}
     record: {num_worlds: 300, num_operators: 12, max_duration_s: 60}
-    sweep_families: [default]
+    sweep_families: [default, hasty]
     seeds: [0]
     train: {iterations: 5000}
     skill: {}
