@@ -88,9 +88,9 @@ def load_sweep(sweep_dir: Path, key: str) -> list[SweepJob]:
         if results.get("train") is None or not (d / "rollouts.csv").is_file():
             continue
         ov = _overrides(d)
-        variants = {name: _successes(_read_csv(Path(v["rollouts_csv"]).parent / Path(v["rollouts_csv"]).name))
-                    for name, v in (results.get("variants") or {}).items()
-                    if (d / Path(v["rollouts_csv"]).name).is_file()}
+        # the job's own folder, not the absolute path results.json recorded (the run folder may have moved)
+        variant_csv = {name: d / Path(v["rollouts_csv"]).name for name, v in (results.get("variants") or {}).items()}
+        variants = {name: _successes(_read_csv(path)) for name, path in variant_csv.items() if path.is_file()}
         jobs.append(SweepJob(ov.get(key, "?"), int(ov.get("seed", results.get("seed", 0)) or 0),
                              float(results["train"]["best_eval_loss"]), _read_csv(d / "curve.csv"),
                              _successes(_read_csv(d / "rollouts.csv")), variants))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -116,8 +117,8 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     page = (out / "results.md").read_text()
     assert "size **smoke**" in page and page.count("| **") == len(findings)
     again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
-    assert again.returncode == 0 and all(" done " in ln for ln in again.stdout.splitlines()
-                                         if ln.startswith(("sweep_", "demos_", "fig5", "controller_")))
+    statuses = re.findall(r"^\S+\s+(done|ran|failed)\s+\d+ s", again.stdout, re.M)  # one line per job
+    assert again.returncode == 0 and len(statuses) == 19 and set(statuses) == {"done"}, again.stdout[-2000:]
 
 
 @pytest.mark.slow
