@@ -22,7 +22,7 @@ from warp_assembly.sim.status import Status, status_name
 #: validated ranges (SimParams.__post_init__ accepts them) from which a fuzz run draws its parameters, log-uniform
 PARAM_RANGES = {
     "mass": (0.02, 1.0), "d_lin": (200.0, 5000.0), "d_rot": (0.5, 20.0), "k_p": (2.0e4, 1.0e6),
-    "k_d": (1.0, 200.0), "mu": (0.01, 1.5), "c_stick": (1.0e4, 1.0e7), "max_speed": (0.2, 2.0),
+    "k_d": (1.0, 200.0), "mu": (0.01, 1.5), "k_t": (2.0e4, 1.0e6), "c_stick": (1.0e4, 1.0e7), "max_speed": (0.2, 2.0),
 }
 
 

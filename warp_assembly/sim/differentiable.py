@@ -16,7 +16,7 @@ import/export) with one launch per stage and a fresh state array per substep:
 On the CPU, launches run their threads in order, so the sums are accumulated in the fused kernel's
 order (same clusters, damping first) and the trajectories agree to float32 rounding. What differs from the
 fused kernel, and why: a point is a thread here, so ``scatter_point_contact`` accumulates its blocks with
-atomics as the explicit products of ``contact_stiffness`` where the fused kernel adds
+atomics as the explicit products of ``damping_matrix`` where the fused kernel adds
 ``add_point_contact``'s closed-form rank-one update in registers. One formula for both would be possible
 but changes this path's rounding (measured on peg-in-hole: 3e-8 m in x, gradients in the 5th digit), so
 the recorded fits and tests keep their numbers. The cull is recomputed every substep (no cluster cache,
@@ -45,8 +45,10 @@ from warp_assembly.sim.contact import (
     base_system,
     block_bottom_right,
     block_top_right,
-    contact_stiffness,
+    damping_matrix,
     integrate_pose,
+    point_contact,
+    point_velocity,
     solve_blocks,
 )
 from warp_assembly.sim.model import (
@@ -158,36 +160,43 @@ def cluster_cull_kernel(
 @wp.func
 def scatter_point_contact(
     tid: int,
+    j: int,
     d: float,
     n: wp.vec3,
     r: wp.vec3,
-    v: wp.vec3,
-    w: wp.vec3,
+    u: wp.spatial_vector,
     prm: StepParams,
     mu: float,
     k_p: float,
     uf: wp.spatial_vector,
+    anchor_s_in: wp.array2d(dtype=wp.vec3),
+    anchored_in: wp.array2d(dtype=wp.int32),
     P_out: wp.array(dtype=wp.mat33),
     Q_out: wp.array(dtype=wp.mat33),
     R_out: wp.array(dtype=wp.mat33),
     b1_out: wp.array(dtype=wp.vec3),
     b2_out: wp.array(dtype=wp.vec3),
+    anchor_s_out: wp.array2d(dtype=wp.vec3),
+    anchored_out: wp.array2d(dtype=wp.int32),
 ):
-    """World ``tid``'s system plus one penetrating point (depth ``d``, normal ``n``, offset ``r``, body twist
-    ``(v, w)``, contact-free twist ``uf``): ``contact.add_point_contact``'s ``J^T K J`` and ``J^T k_p d n``,
-    accumulated with ``wp.atomic_add`` because every point is its own thread. The blocks are the explicit
-    products ``block_top_right`` / ``block_bottom_right`` of the same ``contact_stiffness``, not the fused
-    kernel's closed-form rank-one update: the two agree to float32 rounding, and taking the closed form here
-    would change every recorded gradient in the last digits (see the module docstring)."""
-    w_free = wp.spatial_top(uf) + wp.cross(wp.spatial_bottom(uf), r)
-    K = contact_stiffness(d, n, v + wp.cross(w, r), w_free, prm.h, k_p, prm.k_d, prm.ramp_depth, mu, prm.c_stick,
-                          prm.slip_velocity)
-    fk = n * (k_p * d)
+    """World ``tid``'s system plus its penetrating point ``j`` (depth ``d``, normal ``n``, offset ``r``, body
+    twist ``u``, contact-free twist ``uf``): ``contact.point_contact``'s ``J^T K J`` and ``J^T f``,
+    accumulated with ``wp.atomic_add`` because every point is its own thread, and its friction anchor for
+    the next substep. The blocks are the explicit products ``block_top_right`` / ``block_bottom_right``, not
+    the fused kernel's closed-form rank-one update: the two agree to float32 rounding, and taking the closed
+    form here would change every recorded gradient in the last digits (see the module docstring)."""
+    pc = point_contact(d, n, point_velocity(u, r), point_velocity(uf, r), anchor_s_in[tid, j], anchored_in[tid, j],
+                       prm.h, k_p, prm.k_d, prm.ramp_depth, mu, prm.k_t, prm.c_stick, prm.slip_velocity,
+                       prm.stick_velocity)
+    if pc.stick != 0:
+        anchor_s_out[tid, j] = pc.s
+        anchored_out[tid, j] = 1
+    K = damping_matrix(pc.c_n, pc.c_t, n)
     wp.atomic_add(P_out, tid, K)
     wp.atomic_add(Q_out, tid, block_top_right(K, r))
     wp.atomic_add(R_out, tid, block_bottom_right(K, r))
-    wp.atomic_add(b1_out, tid, fk)
-    wp.atomic_add(b2_out, tid, wp.cross(r, fk))
+    wp.atomic_add(b1_out, tid, pc.f)
+    wp.atomic_add(b2_out, tid, wp.cross(r, pc.f))
 
 
 @wp.kernel
@@ -207,38 +216,43 @@ def contact_kernel(
     body_qd_in: wp.array(dtype=wp.spatial_vector),
     near_in: wp.array2d(dtype=wp.int32),
     u_free_in: wp.array(dtype=wp.spatial_vector),
-    # Data out (accumulated onto base_system_kernel's system):
+    anchor_s_in: wp.array2d(dtype=wp.vec3),
+    anchored_in: wp.array2d(dtype=wp.int32),
+    # Data out (the blocks accumulated onto base_system_kernel's system; the anchors zeroed before):
     P_out: wp.array(dtype=wp.mat33),
     Q_out: wp.array(dtype=wp.mat33),
     R_out: wp.array(dtype=wp.mat33),
     b1_out: wp.array(dtype=wp.vec3),
     b2_out: wp.array(dtype=wp.vec3),
     contacts_out: wp.array2d(dtype=wp.int32),
+    anchor_s_out: wp.array2d(dtype=wp.vec3),
+    anchored_out: wp.array2d(dtype=wp.int32),
 ):
-    """One sample point of one world: active samples (in cluster order) first, then passive edge samples."""
+    """One sample point of one world: active samples (in cluster order) first, then passive edge samples;
+    anchors (B, points) in the same order, ``anchored`` 1 where the previous substep stored one."""
     tid, j = wp.tid()
     if near_in[tid, point_cluster[j]] == 0:
         return
     X = body_q_in[tid]
     p = wp.transform_get_translation(X)
     q = wp.transform_get_rotation(X)
-    qd = body_qd_in[tid]
-    v = wp.spatial_top(qd)
-    w = wp.spatial_bottom(qd)
+    u = body_qd_in[tid]
     na = active_samples.points.shape[0]
     if j < na:
         r = wp.quat_to_matrix(q) * active_samples.points[j]
         dn = sdf_distance_normal(passive, p + r, prm.normal_eps)
         if dn[3] < 0.0:
-            scatter_point_contact(tid, -dn[3], wp.vec3(dn[0], dn[1], dn[2]), r, v, w, prm, mu[0], k_p[0],
-                              u_free_in[tid], P_out, Q_out, R_out, b1_out, b2_out)
+            scatter_point_contact(tid, j, -dn[3], wp.vec3(dn[0], dn[1], dn[2]), r, u, prm, mu[0], k_p[0],
+                                  u_free_in[tid], anchor_s_in, anchored_in, P_out, Q_out, R_out, b1_out, b2_out,
+                                  anchor_s_out, anchored_out)
             wp.atomic_add(contacts_out, frame, tid, 1)
     else:
         e = passive_samples.points[j - na]
         dn = sdf_distance_normal(active, wp.quat_rotate_inv(q, e - p), prm.normal_eps)
         if dn[3] < 0.0:
             n = -wp.quat_rotate(q, wp.vec3(dn[0], dn[1], dn[2]))
-            scatter_point_contact(tid, -dn[3], n, e - p, v, w, prm, mu[0], k_p[0], u_free_in[tid], P_out, Q_out, R_out, b1_out, b2_out)
+            scatter_point_contact(tid, j, -dn[3], n, e - p, u, prm, mu[0], k_p[0], u_free_in[tid], anchor_s_in,
+                                  anchored_in, P_out, Q_out, R_out, b1_out, b2_out, anchor_s_out, anchored_out)
             wp.atomic_add(contacts_out, frame, tid, 1)
 
 
@@ -399,6 +413,10 @@ class DiffSim:
         near = None
         shapes = [self._passive_shape, self._active_shape, self._active_samples, self._passive_samples]
         blocks = None
+        # friction anchors per point, (B, points): the tape needs every substep's own arrays, a plain rollout
+        # alternates two
+        anchors = [(wp.zeros((B, self._points), dtype=wp.vec3, device=d, requires_grad=rg),
+                    wp.zeros((B, self._points), dtype=wp.int32, device=d)) for _ in range(2)]
         tape = wp.Tape() if rg else None
         with tape if rg else contextlib.nullcontext():
             wp.launch(export_state_kernel, dim=B, device=d, inputs=[body_q, body_qd, 0], outputs=[x, x_dot])
@@ -409,6 +427,13 @@ class DiffSim:
                                   for dt in (wp.mat33, wp.mat33, wp.mat33, wp.vec3, wp.vec3)]
                         near = wp.zeros((B, self._clusters), dtype=wp.int32, device=d)
                         u_free = wp.zeros(B, dtype=wp.spatial_vector, device=d, requires_grad=rg)
+                    if rg:
+                        anchors = [anchors[1], (wp.zeros((B, self._points), dtype=wp.vec3, device=d, requires_grad=True),
+                                                wp.zeros((B, self._points), dtype=wp.int32, device=d))]
+                    else:
+                        anchors = [anchors[1], anchors[0]]
+                        anchors[1][0].zero_()
+                        anchors[1][1].zero_()
                     wp.launch(base_system_kernel, dim=B, device=d,
                               inputs=[self._step_params, contact.d_lin, f, t, body_q, body_qd],
                               outputs=[*blocks, u_free])
@@ -417,8 +442,8 @@ class DiffSim:
                               outputs=[near], record_tape=False)
                     wp.launch(contact_kernel, dim=(B, self._points), device=d,
                               inputs=[*shapes, self._step_params, contact.mu, contact.k_p, self._point_cluster, t,
-                                      body_q, body_qd, near, u_free],
-                              outputs=[*blocks, contacts])
+                                      body_q, body_qd, near, u_free, *anchors[0]],
+                              outputs=[*blocks, contacts, *anchors[1]])
                     q_next = wp.zeros(B, dtype=wp.transform, device=d, requires_grad=rg)
                     qd_next = wp.zeros(B, dtype=wp.spatial_vector, device=d, requires_grad=rg)
                     wp.launch(solve_integrate_kernel, dim=B, device=d,

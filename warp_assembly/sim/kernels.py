@@ -13,7 +13,7 @@ import warp as wp
 
 from warp_assembly.geometry.sdf import SDF_FAR, SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
 from warp_assembly.sim.convention import transform_from_row, twist_from_row
-from warp_assembly.sim.contact import add_point_contact, base_system, integrate_pose, solve_blocks
+from warp_assembly.sim.contact import ImplicitSystem, add_point_contact, base_system, integrate_pose, point_contact, point_velocity, solve_blocks
 from warp_assembly.sim.coupling import CouplingParams, add_coupling, coupling_wrench, rotation_error
 from warp_assembly.sim.model import Samples, StepParams
 from warp_assembly.sim.status import Status
@@ -35,6 +35,36 @@ def finite6(v: wp.spatial_vector) -> bool:
         if not wp.isfinite(v[i]):
             ok = False
     return ok
+
+
+@wp.func
+def add_anchored_contact(
+    sys: ImplicitSystem,
+    prm: StepParams,
+    d: float,
+    n: wp.vec3,
+    r: wp.vec3,
+    u_prev: wp.spatial_vector,
+    k: int,
+    stamp: int,
+    tid: int,
+    anchor_s: wp.array2d(dtype=wp.vec3),
+    anchor_stamp: wp.array2d(dtype=wp.int32),
+) -> ImplicitSystem:
+    """``sys`` plus the penetrating sample ``k`` of world ``tid`` (depth ``d``, normal ``n``, offset ``r``),
+    reading its friction anchor of the previous substep and storing the new one when it sticks."""
+    anchored = int(0)
+    s_prev = wp.vec3(0.0)
+    if anchor_stamp[tid, k] == stamp - 1:
+        anchored = 1
+        s_prev = anchor_s[tid, k]
+    pc = point_contact(d, n, point_velocity(u_prev, r), point_velocity(sys.u_free, r), s_prev, anchored, prm.h,
+                       prm.k_p, prm.k_d, prm.ramp_depth, prm.mu, prm.k_t, prm.c_stick, prm.slip_velocity,
+                       prm.stick_velocity)
+    if pc.stick != 0:
+        anchor_s[tid, k] = pc.s
+        anchor_stamp[tid, k] = stamp
+    return add_point_contact(sys, pc, n, r)
 
 
 @wp.kernel
@@ -64,9 +94,18 @@ def frame_kernel(
     active_masks_out: wp.array2d(dtype=wp.int32),
     passive_masks_out: wp.array2d(dtype=wp.int32),
     coupling_wrench_out: wp.array(dtype=wp.spatial_vector),
+    anchor_s_out: wp.array2d(dtype=wp.vec3),
+    anchor_stamp_out: wp.array2d(dtype=wp.int32),
+    clock_out: wp.array(dtype=wp.int32),
 ):
-    """One frame of world ``world_offset + tid`` (arrays are (B,), masks (B, clusters)); a world whose status is
-    not ``OK`` is skipped, a world that fails a check gets its code and keeps its previous state."""
+    """One frame of world ``world_offset + tid`` (arrays are (B,), masks (B, clusters), anchors (B, samples):
+    active samples, then passive ones); a world whose status is not ``OK`` is skipped, a world that fails a
+    check gets its code and keeps its previous state.
+
+    Friction anchors (``contact.point_contact``): a sticking sample stores its spring's stretch and the
+    substep's stamp (``clock + substep``); it is anchored in the next substep only if that stamp is the
+    previous substep's, so a sample that left contact, or a world that was reset (its clock jumps), starts
+    fresh without any array being cleared."""
     tid = wp.tid() + world_offset
     if status_out[tid] != wp.static(Status.OK.value):
         return
@@ -106,7 +145,11 @@ def frame_kernel(
     valid = cache_valid_out[tid]
     Xc = cache_pose_out[tid]
 
+    clock = clock_out[tid]
+    na = active_samples.points.shape[0]
+
     for _s in range(prm.substeps):
+        stamp = clock + _s
         allowed = prev_deepest + DEPTH_JUMP_SLACK + DEPTH_JUMP_FACTOR * h * (wp.length(v) + wp.length(w) * prm.reach)
         if prev_deepest < 0.0:
             allowed = SDF_FAR
@@ -124,6 +167,7 @@ def frame_kernel(
             sys = add_coupling(sys, coupling, h, p, q, p_t, q_t, v_t, w_t)
         # the contact-free step's twist: the normal-force floor's predictor (contact.py)
         sys.u_free = solve_blocks(sys.P, sys.Q, sys.R, sys.b1, sys.b2)
+        u_prev = wp.spatial_vector(v, w)
 
         # whole-body broad phase: the active part's bounding sphere against the passive solid
         centre = p + R * prm.bound_center
@@ -157,8 +201,8 @@ def frame_kernel(
                         if phi < 0.0:
                             d = -phi
                             n = sdf_contact_normal_masked(passive, x, prm.normal_eps, mask)
-                            sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
-                                                    prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
+                            sys = add_anchored_contact(sys, prm, d, n, r, u_prev, i, stamp, tid, anchor_s_out,
+                                                       anchor_stamp_out)
                             sub_deepest = wp.max(sub_deepest, d)
                             touching += 1
             # passive edge samples against the active solid (normal: into the active part's outside, negated)
@@ -182,9 +226,8 @@ def frame_kernel(
                         if phi < 0.0:
                             d = -phi
                             n = -(R * sdf_contact_normal_masked(active, ea, prm.normal_eps, mask))
-                            r = e - p
-                            sys = add_point_contact(sys, d, n, r, v + wp.cross(w, r), h, prm.k_p, prm.k_d,
-                                                    prm.ramp_depth, prm.mu, prm.c_stick, prm.slip_velocity)
+                            sys = add_anchored_contact(sys, prm, d, n, e - p, u_prev, na + i, stamp, tid,
+                                                       anchor_s_out, anchor_stamp_out)
                             sub_deepest = wp.max(sub_deepest, d)
                             touching += 1
         if sub_deepest > allowed:
@@ -240,6 +283,7 @@ def frame_kernel(
     max_depth_out[tid] = deepest
     contact_count_out[tid] = touching
     coupling_wrench_out[tid] = wp.spatial_vector(coupled_f * scale, coupled_t * scale)
+    clock_out[tid] = clock + prm.substeps
 
 
 @wp.kernel

@@ -59,8 +59,10 @@ class StepParams:
     k_d: float
     ramp_depth: float
     mu: float
+    k_t: float
     c_stick: float
     slip_velocity: float
+    stick_velocity: float
     normal_eps: float
     max_penetration: float
     max_speed: float
@@ -125,8 +127,10 @@ def step_params(p: SimParams, active: Part) -> StepParams:
     sp.k_d = p.k_d
     sp.ramp_depth = p.ramp_depth
     sp.mu = p.mu
+    sp.k_t = p.k_t
     sp.c_stick = p.c_stick
     sp.slip_velocity = p.slip_velocity
+    sp.stick_velocity = p.stick_velocity
     sp.normal_eps = p.normal_eps
     sp.max_penetration = p.max_penetration
     sp.max_speed = p.max_speed

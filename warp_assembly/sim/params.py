@@ -15,9 +15,10 @@ class SimParams:
     constant ``f_h`` gives the steady twist ``f_h / d``.
     Contact (eq. 3.3-3.6): per sample point a spring ``k_p`` [N/m] on the penetration depth and a damper
     ``k_d`` [N s/m] ramped in over the first ``ramp_depth`` [m] of depth (so touching contacts do not
-    snap); Coulomb friction ``mu`` with static friction as a very stiff tangential damper ``c_stick``
-    [N s/m] that saturates at ``mu * lambda`` (its coefficient is lagged from the previous substep, which
-    keeps friction dissipative).
+    snap); Coulomb friction ``mu``: a sticking point holds by a tangential spring ``k_t`` [N/m] anchored
+    where it stuck, which breaks at ``mu * lambda``; a slipping point by the damper ``mu lambda / |w_t|``
+    (lagged from the previous substep, regularised below ``slip_velocity`` [m/s] and capped at ``c_stick``
+    [N s/m]); a point slower than ``stick_velocity`` [m/s] sticks (``contact.py``).
     Instability (per world): non-finite state, penetration beyond ``max_penetration`` [m] or a speed
     beyond ``max_speed`` [m/s] flags the world (see ``Status``) and freezes it until reset.
     """
@@ -30,8 +31,10 @@ class SimParams:
     k_d: float = 50.0
     ramp_depth: float = 1.0e-5
     mu: float = 0.8
+    k_t: float = 2.0e5
     c_stick: float = 1.0e6
     slip_velocity: float = 1.0e-6
+    stick_velocity: float = 1.0e-4
     frame_dt: float = 0.01
     substeps: int = 2
     normal_eps: float = 1.0e-5
@@ -42,7 +45,8 @@ class SimParams:
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        positive = ["mass", "d_lin", "d_rot", "k_p", "ramp_depth", "c_stick", "slip_velocity", "frame_dt",
+        positive = ["mass", "d_lin", "d_rot", "k_p", "ramp_depth", "k_t", "c_stick", "slip_velocity",
+                    "stick_velocity", "frame_dt",
                     "normal_eps", "max_penetration", "max_speed", "success_tolerance", "success_angle"]
         for name in positive:
             v = float(getattr(self, name))

@@ -119,6 +119,12 @@ class AssemblySim:
         self._target_q = wp.zeros(B, dtype=wp.transform, device=d)
         self._target_qd = wp.zeros(B, dtype=wp.spatial_vector, device=d)
         self._coupling_wrench = wp.zeros(B, dtype=wp.spatial_vector, device=d)
+        # friction anchors per sample (active, then passive; 16 bytes each) and the per-world substep clock
+        # that dates them (kernels.frame_kernel)
+        samples = self._active_samples.points.shape[0] + self._passive_samples.points.shape[0]
+        self._anchor_s = wp.zeros((B, max(samples, 1)), dtype=wp.vec3, device=d)
+        self._anchor_stamp = wp.zeros((B, max(samples, 1)), dtype=wp.int32, device=d)
+        self._clock = wp.zeros(B, dtype=wp.int32, device=d)
         # one recorded frame in export_state_kernel's (frames, B, 7) / (frames, B, 6) layout
         self._x = wp.zeros((1, B, 7), dtype=wp.float32, device=d)
         self._x_dot = wp.zeros((1, B, 6), dtype=wp.float32, device=d)
@@ -172,6 +178,8 @@ class AssemblySim:
         wp.to_torch(self._count)[m] = 0
         wp.to_torch(self._cache_valid)[m] = 0
         wp.to_torch(self._coupling_wrench)[m] = 0.0
+        # past every stamp the world wrote (a failed frame wrote up to clock + substeps - 1): no anchor survives
+        wp.to_torch(self._clock)[m] += self.params.substeps + 1
         self.world_time[m] = 0.0
         if n == self.num_worlds:
             self.time = 0.0
@@ -217,7 +225,7 @@ class AssemblySim:
                         self._step_params, self._coupling, f_wp, self._target_q, self._target_qd, offset],
                 outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count,
                          self._cache_pose, self._cache_valid, self._active_masks, self._passive_masks,
-                         self._coupling_wrench],
+                         self._coupling_wrench, self._anchor_s, self._anchor_stamp, self._clock],
             )
 
         if self._pool is None:
