@@ -26,6 +26,8 @@ train:
   eval_samples: 4096   # fixed held-out subsequences for the curve
   patience: null       # stop after this many evaluations without improving by min_delta
   min_delta: 1.0e-3
+  wrench_input_noise: 0.0  # std (standardised units) of noise on the fed-back f_h inputs; labels stay clean
+                           # (against the persistence shortcut, docs/imitation_fidelity.md)
 
 hydra:
   run:

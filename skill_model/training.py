@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from skill_model.checkpoint import CheckpointError, load_checkpoint, model_from_payload, model_payload, save_checkpoint
 from skill_model.curves import plot_curves, write_curve_csv
-from skill_model.features import WRENCH_DIM, DemoLike, feature_columns, stack_demos
+from skill_model.features import FEATURE_WIDTHS, WRENCH_DIM, DemoLike, feature_columns, n_inputs, stack_demos
 from skill_model.mdn import mixture_mean, mixture_nll
 from skill_model.model import ModelConfig, SkillModel
 from skill_model.sampler import SubsequenceSampler
@@ -34,6 +34,11 @@ class TrainConfig:
     fixed set of ``eval_samples`` held-out subsequences; checkpoints every ``checkpoint_interval``
     iterations (a multiple of ``eval_interval``). With ``patience`` set, training stops once the held-out
     loss has not improved by ``min_delta`` for that many evaluations.
+
+    ``wrench_input_noise`` (standardised units, 0 = off) adds Gaussian noise to the fed-back wrench inputs
+    ``f_h`` of every training subsequence, the labels staying clean: a model that sees ``f_h`` learns mostly
+    persistence (``f_h[t+s] ≈ f_h[t]``), which in closed loop settles at a weak wrench
+    (docs/imitation_fidelity.md); the noise makes that shortcut unreliable so the state must carry the prediction.
     """
 
     memory: int = 25
@@ -47,6 +52,7 @@ class TrainConfig:
     seed: int = 0
     patience: int | None = None
     min_delta: float = 1e-3
+    wrench_input_noise: float = 0.0
     device: str = "cpu"
 
     def __post_init__(self) -> None:
@@ -57,6 +63,8 @@ class TrainConfig:
             raise ValueError(
                 f"checkpoint_interval ({self.checkpoint_interval}) must be a multiple of eval_interval ({self.eval_interval})"
             )
+        if not (math.isfinite(self.wrench_input_noise) and self.wrench_input_noise >= 0.0):
+            raise ValueError(f"wrench_input_noise must be finite and >= 0 (standardised units); got {self.wrench_input_noise}")
         if self.memory < 0 or self.lr <= 0 or self.grad_clip <= 0:
             raise ValueError(f"need memory >= 0, lr > 0, grad_clip > 0; got {self.memory}, {self.lr}, {self.grad_clip}")
 
@@ -166,6 +174,7 @@ def train(
         model = build_model(model_config, train_demos, int(init_seed)).to(device)
     model.train()
     train_sampler, valid_sampler = _samplers(model, train_demos, valid_demos, config.memory, (sampler_seed, eval_seed))
+    noisy = _wrench_input_slice(model.config.features) if config.wrench_input_noise > 0.0 else None
     eval_in, eval_lab = (torch.from_numpy(a).to(device) for a in valid_sampler.sample(config.eval_samples))
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr)
     dropout_gen = torch.Generator(device=device)
@@ -201,8 +210,12 @@ def train(
     first = config.iterations if stopped_early else start
     bar = tqdm(range(first, config.iterations), initial=start, total=config.iterations, disable=not progress, desc="train")
     for it in bar:
-        inputs, labels = train_sampler.sample(config.batch_size)
-        loss = model.loss(torch.from_numpy(inputs).to(device), torch.from_numpy(labels).to(device), dropout_gen)
+        inputs, labels = (torch.from_numpy(a).to(device) for a in train_sampler.sample(config.batch_size))
+        if noisy is not None:
+            # drawn from the dropout generator, whose state the checkpoint keeps: resumes stay exact
+            noise = torch.randn(inputs[..., noisy].shape, generator=dropout_gen, device=device, dtype=inputs.dtype)
+            inputs[..., noisy] += config.wrench_input_noise * noise
+        loss = model.loss(inputs, labels, dropout_gen)
         if not torch.isfinite(loss):
             raise FloatingPointError(f"non-finite training loss {loss.item()} at iteration {it + 1}")
         optimiser.zero_grad(set_to_none=True)
@@ -234,6 +247,14 @@ def train(
     return TrainResult(model.eval(), curve, ckpt_path, csv_path, png_path, stopped_early)
 
 
+def _wrench_input_slice(features) -> slice:
+    """Where ``f_h`` sits among a model's input columns (it is the last block of eq. 3.8 when selected)."""
+    if "f_h" not in features:
+        raise ValueError(f"wrench_input_noise needs f_h among the model's features; got {list(features)}")
+    width = n_inputs(features)
+    return slice(width - FEATURE_WIDTHS["f_h"], width)
+
+
 def _plateaued(curve: list[dict[str, float]], config: TrainConfig) -> bool:
     """True once the last ``patience`` evaluations improved the best loss by less than ``min_delta``."""
     if config.patience is None or len(curve) <= config.patience:
@@ -250,5 +271,7 @@ def _resumable(config: TrainConfig) -> dict:
     d = asdict(config)
     d.pop("iterations")
     d.pop("device")
+    if d["wrench_input_noise"] == 0.0:
+        d.pop("wrench_input_noise")  # checkpoints from before the option resume as they did
     return d
 

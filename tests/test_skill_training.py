@@ -109,11 +109,13 @@ class _Killed(Exception):
     pass
 
 
-def test_killed_run_resumes_to_the_same_curve(tmp_path):
+@pytest.mark.parametrize("wrench_input_noise", [0.0, 0.5])
+def test_killed_run_resumes_to_the_same_curve(tmp_path, wrench_input_noise):
     torch.set_num_threads(1)
     tr, va = synthetic_demos(6, 0, 80, 120), synthetic_demos(2, 1, 80, 120)
     mc = ModelConfig(units=8, k=3, dropout=0.3)
-    tc = TrainConfig(memory=5, iterations=60, batch_size=16, eval_interval=10, checkpoint_interval=20, eval_samples=64)
+    tc = TrainConfig(memory=5, iterations=60, batch_size=16, eval_interval=10, checkpoint_interval=20, eval_samples=64,
+                     wrench_input_noise=wrench_input_noise)
     full = train(mc, tr, va, tc, tmp_path / "full", progress=False)
 
     def kill(row):
@@ -137,6 +139,29 @@ def test_killed_run_resumes_to_the_same_curve(tmp_path):
         train(ModelConfig(units=9, k=3), tr, va, tc, tmp_path / "run", progress=False)
 
 
+def test_wrench_input_noise_breaks_the_persistence_shortcut(tmp_path):
+    """In the synthetic demos the next wrench equals the current one within a segment, so a model fed
+    ``f_h`` leans on it; trained with noise on that input, its prediction depends far less on ``f_h``
+    (measured: the change of the predicted mean per standardised unit of fed-back wrench)."""
+    torch.set_num_threads(2)
+    tr, va = synthetic_demos(16, 0, 150, 200, noise=0.05), synthetic_demos(4, 1, 150, 200, noise=0.05)
+    mc = ModelConfig(units=16, k=3, dropout=0.0)
+    sensitivity = {}
+    for noise in (0.0, 2.0):
+        tc = TrainConfig(memory=4, iterations=500, lr=5e-3, eval_interval=100, checkpoint_interval=500,
+                         eval_samples=256, wrench_input_noise=noise)
+        model = train(mc, tr, va, tc, tmp_path / f"n{noise}", progress=False).model
+        rows = np.concatenate([np.concatenate([d.x, d.x_dot, d.f_h], 1) for d in va])[:400]
+        seq = model.standardise_inputs(torch.as_tensor(rows, dtype=torch.float32).reshape(80, 5, 19))
+        shifted = seq.clone()
+        shifted[..., 13:] += 0.5
+        with torch.no_grad():
+            base = mixture_mean(model(seq)[0])
+            moved = mixture_mean(model(shifted)[0])
+        sensitivity[noise] = float((moved - base).norm(dim=-1).mean() / 0.5)
+    assert sensitivity[2.0] < 0.5 * sensitivity[0.0], sensitivity
+
+
 def test_patience_stops_at_the_plateau(tmp_path):
     tr, va = synthetic_demos(3, 0, 60, 80), synthetic_demos(1, 1, 60, 80)
     tc = TrainConfig(memory=3, iterations=1000, batch_size=8, eval_interval=5, checkpoint_interval=5, eval_samples=16,
@@ -155,6 +180,10 @@ def test_train_rejects_bad_inputs(tmp_path):
         train(ModelConfig(), [tr[1], bad], tr, TrainConfig(memory=3), tmp_path, progress=False)
     with pytest.raises(ValueError, match="multiple of eval_interval"):
         TrainConfig(eval_interval=300, checkpoint_interval=1000)
+    with pytest.raises(ValueError, match="wrench_input_noise must be finite"):
+        TrainConfig(wrench_input_noise=-0.1)
+    with pytest.raises(ValueError, match="needs f_h among the model's features"):
+        train(ModelConfig(features="x,x_dot"), tr, tr, TrainConfig(memory=3, wrench_input_noise=0.5), tmp_path, progress=False)
 
 
 def test_plateau_index():
