@@ -2,9 +2,16 @@
 # The last stdout line is one JSON object {"task", "rollouts", "success_rate", "median_time_s", "wall_s", ...}.
 defaults:
   - task: toy_brick
+  - operator: default  # policy=teachers: the operator family (configs/operator/)
   - _self_
 
 checkpoint: ???        # checkpoint.pt from scripts/train_skill.py (a positional path is rewritten to this)
+policy: skill          # skill: the checkpoint | teachers: the human-like demonstrators on the same starts
+                       # (the imitation-fidelity baseline; no checkpoint, strength and mode do not apply)
+teachers:              # policy=teachers: the people of a recording session (as record_demos.yaml)
+  seed: 0              # record_demos.py's seed: the same people as that session
+  num_operators: 12
+  session_trials: 1026 # experience drawn over a session this long (1000 kept demos of the hasty family)
 train_first: false     # sweeps: train into this run folder first (needs the train_skill keys, configs/sweep/)
 seed: 0                # the one seed: held-out starts and the policy's sampling derive from it
 threads: 2

@@ -21,8 +21,11 @@ from skill_model.features import n_inputs, parse_features
 from skill_model.model import ModelConfig
 from skill_model.params import budget_for_k, count_parameters, units_for_budget
 from skill_model.policy import SkillPolicy
+from skill_model.teachers import TeacherPolicy
 from skill_model.training import TrainConfig, train
 from warp_assembly.demos.dataset import DemoDataset, load_demos
+from warp_assembly.demos.demonstrator import DemonstratorConfig
+from warp_assembly.demos.operators import OperatorFamily
 from warp_assembly.tasks.library import make_task
 from warp_assembly.viz.rerun_log import record_batch
 
@@ -117,12 +120,19 @@ def _starts(task, kind: str, n: int, seed: int) -> torch.Tensor:
 
 
 def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: float, record_worlds: int):
-    """One closed-loop evaluation of ``model`` from ``starts`` at output ``strength`` (cfg.eval's other settings)."""
+    """One closed-loop evaluation from ``starts``: of ``model`` at output ``strength`` (cfg.eval's other
+    settings), or of the teachers when ``model`` is None (``policy=teachers``)."""
     ev = cfg.eval
-    hold = int(ev.hold) if ev.hold is not None else int(model.config.stride)
-    policy = SkillPolicy(model, num_worlds=min(int(ev.batch), len(starts)), mode=str(ev.mode), hold=hold,
-                         strength=strength, noise_scale=float(ev.noise_scale), seed=int(cfg.seed),
-                         device=str(cfg.device))
+    batch = min(int(ev.batch), len(starts))
+    if model is None:
+        policy = TeacherPolicy(task, batch, OperatorFamily(**OmegaConf.to_container(cfg.operator)),
+                               num_operators=int(cfg.teachers.num_operators),
+                               session_trials=int(cfg.teachers.session_trials), seed=int(cfg.teachers.seed),
+                               demonstrator=DemonstratorConfig(frame_dt=task.sim_params.frame_dt), device=str(cfg.device))
+    else:
+        hold = int(ev.hold) if ev.hold is not None else int(model.config.stride)
+        policy = SkillPolicy(model, num_worlds=batch, mode=str(ev.mode), hold=hold, strength=strength,
+                             noise_scale=float(ev.noise_scale), seed=int(cfg.seed), device=str(cfg.device))
     result = evaluate(policy, task, starts, tuple(float(t) for t in ev.time_limits), device=str(cfg.device),
                       record_worlds=record_worlds, progress=bool(cfg.progress), clip_wrench=bool(ev.clip_wrench))
     return policy, result
@@ -142,19 +152,27 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     ``results["variants"][name]``.
     """
     torch.set_num_threads(int(cfg.threads))
+    policy_kind = str(cfg.get("policy", "skill"))
+    if policy_kind not in ("skill", "teachers"):
+        raise ValueError(f"policy must be 'skill' or 'teachers', got {policy_kind!r}")
     train_results = None
-    if cfg.train_first:
+    model = checkpoint = None
+    if policy_kind == "teachers":
+        if cfg.train_first:
+            raise ValueError("policy=teachers evaluates the demonstrators: there is nothing to train (train_first=false)")
+    elif cfg.train_first:
         train_results = train_job(cfg, out_dir)
         write_json(out_dir / "results.json", train_results)
         checkpoint = Path(train_results["checkpoint"])
     else:
         checkpoint = Path(to_absolute_path(str(cfg.checkpoint)))
-    if not checkpoint.is_file():
-        raise FileNotFoundError(f"checkpoint {checkpoint} does not exist (pass the checkpoint.pt of a train_skill run)")
+    if checkpoint is not None:
+        if not checkpoint.is_file():
+            raise FileNotFoundError(f"checkpoint {checkpoint} does not exist (pass the checkpoint.pt of a train_skill run)")
+        model = load_skill_model(checkpoint, str(cfg.device))
     task = make_task(cfg.task.name, **OmegaConf.to_container(cfg.task.kwargs))
     ev = cfg.eval
     starts = _starts(task, str(ev.starts), int(ev.rollouts), int(cfg.seed))
-    model = load_skill_model(checkpoint, str(cfg.device))
     policy, result = _rollouts(cfg, model, task, starts, float(ev.strength), int(ev.record_worlds))
     limit = max(result.limits)
     summaries = {f"{lim:g}s": result.summary(lim) for lim in result.limits}
@@ -183,10 +201,12 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         "rollouts_per_s": result.rollouts / result.wall_s,
         "simulated_s_per_wall_s": result.rollouts * limit / result.wall_s,
         "starts": str(ev.starts),
-        "checkpoint": str(checkpoint),
-        "mode": str(ev.mode),
-        "hold": policy.hold,
-        "strength": float(ev.strength),
+        "policy": policy_kind,
+        "checkpoint": None if checkpoint is None else str(checkpoint),
+        "operator": OmegaConf.to_container(cfg.operator) if model is None else None,
+        "mode": str(ev.mode) if model is not None else None,
+        "hold": getattr(policy, "hold", None),
+        "strength": float(ev.strength) if model is not None else None,
         "limits": summaries,
         "variants": variants,
         "train": train_results,

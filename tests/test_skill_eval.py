@@ -155,3 +155,52 @@ def test_baselines_sweep_smoke_and_plot(tmp_path):
     assert [r["label"] for r in rows] == [f"skill={s}" for s in ("lstm_mdn", "lstm_mse", "mlp_mdn", "gru_mdn")]
     assert rows[2]["memory"] == "0" and all(int(r["iterations"]) == 10 and int(r["rollouts"]) == 3 for r in rows)
     assert (sweep / "sweep.png").stat().st_size > 0
+
+
+class _Logged:
+    """A policy wrapper that keeps every wrench it returned."""
+
+    def __init__(self, inner):
+        self.inner, self.num_worlds, self.wrenches = inner, inner.num_worlds, []
+
+    def reset(self, mask=None):
+        self.inner.reset(mask)
+
+    def act(self, x, x_dot, f_h_prev):
+        f = self.inner.act(x, x_dot, f_h_prev)
+        self.wrenches.append(f.clone())
+        return f
+
+
+def test_teachers_in_closed_loop_act_exactly_as_in_their_recording():
+    """The imitation-fidelity baseline is the recording's own people: from a recorded demo's start, with its
+    operator and experience (0, the session's first trials), ``TeacherPolicy`` in ``evaluate`` applies the
+    recorded wrench frame for frame until the demo succeeds (with the wrench clip off: the teach device already
+    bounds it, and a wrench saturated at the bound may lose an ulp to the clip's rescaling)."""
+    from warp_assembly.demos.operators import OperatorFamily
+    from warp_assembly.demos.recorder import RecordConfig, record_demos
+    from skill_model.teachers import TeacherPolicy
+
+    task = make_task("toy_brick")
+    B = 4
+    demos, _ = record_demos(task, RecordConfig(num_demos=2, num_worlds=B, num_operators=12, seed=3, progress=False))
+    first = [d for d in demos if d.meta["trial"] < B]
+    assert first, "a first-batch trial must succeed"
+    starts = torch.zeros(B, 7)
+    for d in first:
+        starts[d.meta["trial"]] = torch.as_tensor(d.x[0])
+    for w in range(B):  # worlds without a kept demo start where one of them did
+        if not starts[w].any():
+            starts[w] = torch.as_tensor(first[0].x[0])
+    teachers = _Logged(TeacherPolicy(task, B, OperatorFamily(), num_operators=12, session_trials=12, seed=3))
+    result = evaluate(teachers, task, starts, 20.0, clip_wrench=False)
+    applied = torch.stack(teachers.wrenches).numpy()  # (frames, B, 6)
+    # the recording refills a world when its trial ends, which draws from the people's shared generator: the
+    # streams agree until the first trial of the session ended, the first kept demo (whose last frame holds the
+    # final state with zero wrench)
+    n = min(len(d.f_h) for d in first) - 1
+    for d in first:
+        np.testing.assert_allclose(applied[:n, d.meta["trial"]], d.f_h[:n], rtol=0, atol=1e-6)  # 1 ulp seen
+    d = min(first, key=lambda d: len(d.f_h))
+    settle = RecordConfig().settle_frames  # the demo goes on for these frames after its first successful one
+    assert result.time_to_success[d.meta["trial"]] == pytest.approx(d.meta["duration_s"] - (settle - 1) * 0.01, abs=1e-6)
