@@ -265,28 +265,56 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                 _success_finding(f_sim, rates, parts, f"success within {long} on the reported mixed starts.")
             f_sim.figures = png
             out.append(f_sim)
+        elif name == "wrench_noise":
+            out.append(check_wrench_noise(root, family, values, groups, png))
     out.append(check_fidelity(root, family))
     return out
 
 
+def teachers_rates(root: Path, family: str) -> dict[str, Rate] | None:
+    """The demonstrators' success per time limit on the sweeps' starts (the ``teachers_<family>`` job)."""
+    d = root / "5.1" / f"teachers_{family}"
+    if not (d / "rollouts.csv").is_file():
+        return None
+    success = _successes(_read_csv(d / "rollouts.csv"))
+    return {lim: bootstrap_rate([s]) for lim, s in success.items()}
+
+
 def check_fidelity(root: Path, family: str) -> Finding:
-    """The default skill (k = 4 of the k sweep) at strength 1.0 against its own demonstrators' speed."""
+    """The default skill (k = 4 of the k sweep) at strength 1.0 against its own teachers on the same starts."""
     f = Finding(f"fidelity:{family}", "5.1", "—", "(a check of ours) the skill at strength 1.0 is as fast as its "
-                f"teachers: success within the longest limit vs the demonstrations finished by then ({family})")
+                f"teachers: success within the longest limit, skill vs the demonstrators on the same starts ({family})")
     jobs = [j for j in load_sweep(root / "5.1" / f"sweep_k_{family}", "skill.k") if j.value == "4"] \
         if (root / "5.1" / f"sweep_k_{family}").is_dir() else []
-    ds = dataset_path(root, family)
-    if not jobs or not ds.is_file() or not any("strength_1" in j.variants for j in jobs):
+    teachers = teachers_rates(root, family)
+    if not jobs or teachers is None or not any("strength_1" in j.variants for j in jobs):
         return f
-    from warp_assembly.demos.dataset import load_demos
-
     _, long = _limits(jobs)
-    durations = load_demos(ds).durations()
-    teachers = float(np.mean(durations <= float(long[:-1])))
     s1, scaled = _rate(jobs, long, "strength_1"), _rate(jobs, long)
-    f.ours = f"strength 1.0: {s1}; default strength: {scaled}; demonstrators within {long}: {100 * teachers:.1f} %"
-    f.verdict = "inconclusive" if s1.value == 0 and teachers == 0 else ("holds" if s1.high >= teachers else "does not")
-    f.evidence = "Rule: the strength-1.0 interval reaches the demonstrators' fraction."
+    f.ours = f"strength 1.0: {s1}; default strength: {scaled}; teachers: {teachers[long]}"
+    f.verdict = "inconclusive" if s1.value == 0 and teachers[long].value == 0 else (
+        "holds" if s1.overlaps(teachers[long]) or s1.value >= teachers[long].value else "does not")
+    f.evidence = f"Rule: the strength-1.0 interval overlaps the teachers' (or lies above it), within {long}."
+    return f
+
+
+def check_wrench_noise(root: Path, family: str, values: list[str], groups: dict[str, list[SweepJob]], png: list[Path]) -> Finding:
+    """Beyond the thesis: training noise on the fed-back wrench, judged at strength 1.0 against the teachers."""
+    f = Finding(f"wrench_noise:{family}", "5.1", "ours (fidelity)", "(ours, beyond the thesis) noise on the fed-back "
+                "wrench input in training makes the skill at strength 1.0 as fast as its teachers, where the "
+                f"thesis' recipe (noise 0) is slower ({family} operators)", figures=png)
+    teachers = teachers_rates(root, family)
+    all_jobs = [j for v in values for j in groups[v]]
+    if "0.0" not in values or len(values) < 2 or teachers is None or not any("strength_1" in j.variants for j in all_jobs):
+        return f
+    short, _ = _limits(all_jobs)
+    rates = {v: _rate(groups[v], short, "strength_1") for v in values}
+    best = max((v for v in values if float(v) > 0), key=lambda v: rates[v].value)
+    parts = {f"noise {best} above noise 0 (intervals apart)": rates["0.0"].high < rates[best].low,
+             f"noise {best} reaches the teachers' {teachers[short]}": rates[best].overlaps(teachers[short])
+             or rates[best].value >= teachers[short].value}
+    _success_finding(f, rates, parts, f"success within {short} at strength 1.0 on the reported mixed starts.")
+    f.ours = "strength 1.0: " + _rates_text(rates, "noise") + f"; teachers: {teachers[short]}"
     return f
 
 

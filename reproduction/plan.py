@@ -22,6 +22,7 @@ SWEEPS = {
     "features": ("skill.features", "Fig. 5.6"),
     "quality": ("train_mask", "Fig. 5.7"),
     "baselines": ("skill", "section 3.3"),
+    "wrench_noise": ("train.wrench_input_noise", "ours (fidelity)"),
 }
 #: section-5.2 studies: script stem and thesis figure
 STUDIES = {
@@ -94,7 +95,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
     """All jobs of ``size`` (one entry of ``configs/reproduce.yaml``'s ``sizes``) writing below ``out``.
 
     Order: datasets, the section-5.1 sweeps (Hydra multiruns on ``launcher`` with ``n_jobs`` side by
-    side, then one gather job each), the section-5.2 studies and experiments, the section-5.3 controllers.
+    side, then one gather job each) and the teachers on the same starts, the section-5.2 studies and
+    experiments, the section-5.3 controllers.
     """
     out = Path(out)
     jobs: list[Job] = []
@@ -127,6 +129,12 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                 *sizing, *launch, f"hydra.sweep.dir={sweep_dir}",
                 # job folders by number: the size overrides would make override_dirname too long a name
                 "hydra.sweep.subdir=${hydra.job.num}"), sweep_dir, marker="sweep.csv"))
+        # the imitation-fidelity baseline: the demonstrators themselves on the sweeps' starts
+        job_out = out / "5.1" / f"teachers_{family}"
+        jobs.append(Job(f"teachers_{family}", "5.1", "ours (fidelity)", (
+            "scripts/eval_skill.py", "policy=teachers", f"operator={family}", f"threads={threads}",
+            *_overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"}), *common,
+            f"hydra.run.dir={job_out}"), job_out))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""
     for name, figure in STUDIES.items():
         job_out = out / "5.2" / name

@@ -39,15 +39,23 @@ def test_bootstrap_over_seeds_is_wider_when_seeds_disagree():
     assert d.seeds == 3 and d.n == 3 * starts
 
 
-def _fake_job(root: Path, num: int, overrides: dict, loss: float, success: np.ndarray, limits=("12s", "20s")):
+def _rollouts_csv(path: Path, success: np.ndarray, limits=("12s", "20s")) -> None:
+    header = ["rollout", "time_to_success_s", *[f"success_{lim}" for lim in limits]]
+    rows = [[i, 5.0 if s else "inf", *[str(bool(s))] * len(limits)] for i, s in enumerate(success)]
+    path.write_text("\n".join(",".join(map(str, r)) for r in [header, *rows]) + "\n")
+
+
+def _fake_job(root: Path, num: int, overrides: dict, loss: float, success: np.ndarray, limits=("12s", "20s"),
+              variants: dict | None = None):
     d = root / str(num)
     (d / ".hydra").mkdir(parents=True)
     (d / ".hydra" / "overrides.yaml").write_text("".join(f"- {k}={v}\n" for k, v in overrides.items()))
     (d / "curve.csv").write_text("iteration,train_loss,eval_loss,eval_mse,wall_s\n0,1,1,1,0\n10,1,%g,1,1\n" % loss)
-    header = ["rollout", "time_to_success_s", *[f"success_{lim}" for lim in limits]]
-    rows = [[i, 5.0 if s else "inf", *[str(bool(s))] * len(limits)] for i, s in enumerate(success)]
-    (d / "rollouts.csv").write_text("\n".join(",".join(map(str, r)) for r in [header, *rows]) + "\n")
-    (d / "results.json").write_text(json.dumps({"train": {"best_eval_loss": loss}, "variants": {}}))
+    _rollouts_csv(d / "rollouts.csv", success, limits)
+    for name, v_success in (variants or {}).items():
+        _rollouts_csv(d / f"rollouts_{name}.csv", v_success, limits)
+    (d / "results.json").write_text(json.dumps({"train": {"best_eval_loss": loss}, "variants": {
+        name: {"rollouts_csv": f"/elsewhere/rollouts_{name}.csv"} for name in (variants or {})}}))
 
 
 @pytest.mark.parametrize("k1_succeeds", [False, True])
@@ -80,6 +88,26 @@ def test_quality_and_features_verdicts(tmp_path):
     assert found["features_sim"].verdict == "partly", found["features_sim"]  # x_dot alone never succeeds here
 
 
+@pytest.mark.parametrize("noise_rate, verdict", [(0.7, "holds"), (0.45, "partly"), (0.3, "does not")])
+def test_wrench_noise_and_fidelity_verdicts_against_the_teachers(tmp_path, noise_rate, verdict):
+    """The fidelity findings compare the skill at strength 1.0 with the teachers' closed-loop success on the
+    same starts (the teachers_<family> job), not with the recording's kept demonstrations."""
+    rng = np.random.default_rng(2)
+    sweep = tmp_path / "5.1" / "sweep_wrench_noise_default"
+    for i, (noise, rate) in enumerate({"0.0": 0.3, "1.0": 0.4, "2.0": noise_rate}.items()):
+        _fake_job(sweep, i, {"train.wrench_input_noise": noise, "seed": 0}, 1.0, rng.random(300) < 0.9,
+                  variants={"strength_1": rng.random(300) < rate})
+    teachers = tmp_path / "5.1" / "teachers_default"
+    teachers.mkdir(parents=True)
+    _rollouts_csv(teachers / "rollouts.csv", rng.random(300) < 0.72)
+    (teachers / "results.json").write_text("{}")
+    k = tmp_path / "5.1" / "sweep_k_default"
+    _fake_job(k, 0, {"skill.k": 4, "seed": 0}, 1.0, rng.random(300) < 0.9, variants={"strength_1": rng.random(300) < 0.3})
+    found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
+    assert found["wrench_noise"].verdict == verdict, found["wrench_noise"]
+    assert found["fidelity"].verdict == "does not", found["fidelity"]  # 30 % at strength 1.0 vs the teachers' 72 %
+
+
 def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     import yaml
 
@@ -88,7 +116,8 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     names = [j.name for j in jobs]
     assert len(set(names)) == len(names)
     for needed in ("demos_default", "demos_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
-                   "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite"):
+                   "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite",
+                   "sweep_wrench_noise_hasty", "teachers_default"):
         assert needed in names
     sweep = next(j for j in jobs if j.name == "sweep_memory_default")
     assert "seed=0,2,3" in sweep.argv and "train.memory=1,5,10,25,50,100,500" in sweep.argv
@@ -118,7 +147,7 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     assert "size **smoke**" in page and page.count("| **") == len(findings)
     again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
     statuses = re.findall(r"^\S+\s+(done|ran|failed)\s+\d+ s", again.stdout, re.M)  # one line per job
-    assert again.returncode == 0 and len(statuses) == 19 and set(statuses) == {"done"}, again.stdout[-2000:]
+    assert again.returncode == 0 and len(statuses) == 21 and set(statuses) == {"done"}, again.stdout[-2000:]
 
 
 @pytest.mark.slow
