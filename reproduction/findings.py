@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from reproduction.figures import plot_sweep_summary
-from reproduction.plan import CONTROLLERS, EXPERIMENTS, STUDIES, SWEEPS, dataset_path
+from reproduction.plan import CONTROLLERS, EXPERIMENTS, STUDIES, SWEEPS
 from reproduction.stats import Rate, bootstrap_rate, spearman
 
 VERDICTS = ("holds", "partly", "does not", "inconclusive", "not run")

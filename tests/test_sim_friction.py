@@ -122,7 +122,7 @@ def floor_case(device, lateral: list[float], frames: int, f_n: float = 10.0):
 
 
 def test_coulomb_friction_sticks_below_mu_lambda_and_slides_at_it(device):
-    x, v, fx, work, prm = floor_case(device, [6.0, 12.0], 100)
+    x, v, fx, _, prm = floor_case(device, [6.0, 12.0], 100)
     limit = prm.mu * 10.0  # 8 N
     # 6 N < mu lambda: held by the anchored springs, no creep after they took the load
     assert (x[:, 0] - x[20, 0]).abs().max() < 1e-7

@@ -177,9 +177,9 @@ def test_teachers_in_closed_loop_act_exactly_as_in_their_recording():
     operator and experience (0, the session's first trials), ``TeacherPolicy`` in ``evaluate`` applies the
     recorded wrench frame for frame until the demo succeeds (with the wrench clip off: the teach device already
     bounds it, and a wrench saturated at the bound may lose an ulp to the clip's rescaling)."""
+    from skill_model.teachers import TeacherPolicy
     from warp_assembly.demos.operators import OperatorFamily
     from warp_assembly.demos.recorder import RecordConfig, record_demos
-    from skill_model.teachers import TeacherPolicy
 
     task = make_task("toy_brick")
     B = 4

@@ -11,9 +11,24 @@ from __future__ import annotations
 
 import warp as wp
 
-from warp_assembly.geometry.sdf import SDF_FAR, SdfShape, sdf_contact_normal_masked, sdf_eval, sdf_eval_masked, sdf_relevant_mask
+from warp_assembly.geometry.sdf import (
+    SDF_FAR,
+    SdfShape,
+    sdf_contact_normal_masked,
+    sdf_eval,
+    sdf_eval_masked,
+    sdf_relevant_mask,
+)
+from warp_assembly.sim.contact import (
+    ImplicitSystem,
+    add_point_contact,
+    base_system,
+    integrate_pose,
+    point_contact,
+    point_velocity,
+    solve_blocks,
+)
 from warp_assembly.sim.convention import transform_from_row, twist_from_row
-from warp_assembly.sim.contact import ImplicitSystem, add_point_contact, base_system, integrate_pose, point_contact, point_velocity, solve_blocks
 from warp_assembly.sim.coupling import CouplingParams, add_coupling, coupling_wrench, rotation_error
 from warp_assembly.sim.model import Samples, StepParams
 from warp_assembly.sim.status import Status
