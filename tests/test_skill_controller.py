@@ -288,8 +288,7 @@ def test_shipped_checkpoint_and_its_sidecar(task):
     assert {"record", "train", "export"} <= set(side["commands"]) and side["seed"] == 0
     assert 0.8 <= side["evaluation"]["free_part"]["success_rate"] <= 1.0
     assert 0.8 <= side["evaluation"]["arm"]["success_rate"] <= 1.0
-    # the satellite's re-validation after the anchored friction ran 300 trials (1000 take 32 min here)
-    assert side["evaluation"]["arm"]["trials"] >= (1000 if task == "toy_brick" else 300)
+    assert side["evaluation"]["arm"]["trials"] >= 1000
     # weights-only: no optimiser or RNG state ships
     payload = torch.load(path, map_location="cpu", weights_only=True)
     assert {"model_state", "model_config", "input_standardiser", "label_standardiser"} <= set(payload)
