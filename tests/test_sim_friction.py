@@ -165,20 +165,21 @@ def test_friction_dissipates_in_reciprocating_sliding(device):
 
 
 def test_reset_leaves_no_anchor_behind(device):
-    """A world reset after a jam behaves bit for bit like a fresh simulator started there."""
+    """A world reset after a jam, into the jammed pose itself (so its samples touch from the first substep),
+    behaves bit for bit like a fresh simulator started there: no stretched spring survives the reset."""
     task = make_task("peg_in_hole", shape="round", size=None, peg_width=0.008, clearance=1e-4)
     jam = pose((0.0012, 0.0, task.info["entry_z"] + 0.0003), (0.0, math.radians(5.0), 0.0))
-    fresh = pose((0.0011, 0.0, task.info["entry_z"] + 0.0003), (0.0, math.radians(4.0), 0.0))
     push = torch.tensor([[0.0, 0.0, -20.0, 0.3, 0.0, 0.0]])
     used = AssemblySim(task, 1, device=device)
     used.reset(jam[None])
     for _ in range(150):
-        used.step(push)
-    used.reset(fresh[None])
+        jammed = used.step(push).x
+    used.reset(jammed)
     new = AssemblySim(task, 1, device=device)
-    new.reset(fresh[None])
-    for _ in range(150):
-        a, b = used.step(push), new.step(push)
+    new.reset(jammed)
+    pull = torch.tensor([[0.0, 0.0, 5.0, 0.0, 0.3, 0.0]])  # a new load, which the old springs would resist
+    for _ in range(50):
+        a, b = used.step(pull), new.step(pull)
         assert torch.equal(a.x, b.x) and torch.equal(a.x_dot, b.x_dot)
     assert a.contacts[0] > 0
 
