@@ -271,6 +271,11 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
     return out
 
 
+def _reaches(rate: Rate, target: Rate) -> bool:
+    """``rate`` is as good as ``target``: the intervals overlap, or it lies above."""
+    return rate.overlaps(target) or rate.value >= target.value
+
+
 def teachers_rates(root: Path, family: str) -> dict[str, Rate] | None:
     """The demonstrators' success per time limit on the sweeps' starts (the ``teachers_<family>`` job)."""
     d = root / "5.1" / f"teachers_{family}"
@@ -293,7 +298,7 @@ def check_fidelity(root: Path, family: str) -> Finding:
     s1, scaled = _rate(jobs, long, "strength_1"), _rate(jobs, long)
     f.ours = f"strength 1.0: {s1}; default strength: {scaled}; teachers: {teachers[long]}"
     f.verdict = "inconclusive" if s1.value == 0 and teachers[long].value == 0 else (
-        "holds" if s1.overlaps(teachers[long]) or s1.value >= teachers[long].value else "does not")
+        "holds" if _reaches(s1, teachers[long]) else "does not")
     f.evidence = f"Rule: the strength-1.0 interval overlaps the teachers' (or lies above it), within {long}."
     return f
 
@@ -311,8 +316,7 @@ def check_wrench_noise(root: Path, family: str, values: list[str], groups: dict[
     rates = {v: _rate(groups[v], short, "strength_1") for v in values}
     best = max((v for v in values if float(v) > 0), key=lambda v: rates[v].value)
     parts = {f"noise {best} above noise 0 (intervals apart)": rates["0.0"].high < rates[best].low,
-             f"noise {best} reaches the teachers' {teachers[short]}": rates[best].overlaps(teachers[short])
-             or rates[best].value >= teachers[short].value}
+             f"noise {best} reaches the teachers' {teachers[short]}": _reaches(rates[best], teachers[short])}
     _success_finding(f, rates, parts, f"success within {short} at strength 1.0 on the reported mixed starts.")
     f.ours = "strength 1.0: " + _rates_text(rates, "noise") + f"; teachers: {teachers[short]}"
     return f
