@@ -74,7 +74,7 @@ def fill_kernel(volume: wp.uint64, mesh: wp.uint64, max_dist: float, tiles: wp.a
     wp.volume_store_f(volume, c[0], c[1], c[2], exact_distance(mesh, p, max_dist))
 
 
-def build_volume(mesh: wp.Mesh, lo: np.ndarray, hi: np.ndarray, voxel: float, band: float) -> wp.Volume:
+def build_volume(mesh: wp.Mesh, lo: np.ndarray, hi: np.ndarray, voxel: float, band: float, device: str) -> wp.Volume:
     """Narrow-band SDF: active tiles near the surface, exact BVH distances at their voxels (background +band)."""
     step = TILE * voxel
     half_diag = np.sqrt(3.0) * 0.5 * (TILE - 1) * voxel
@@ -82,15 +82,15 @@ def build_volume(mesh: wp.Mesh, lo: np.ndarray, hi: np.ndarray, voxel: float, ba
     origin = lo - reach
     n = tuple(int(v) for v in np.ceil((hi - lo + 2 * reach) / step) + 1)
     centre = origin + 0.5 * (TILE - 1) * voxel
-    near = wp.zeros(n, dtype=wp.int32, device="cpu")
-    wp.launch(near_kernel, dim=n, inputs=[mesh.id, wp.vec3(*centre), step, reach, near], device="cpu")
+    near = wp.zeros(n, dtype=wp.int32, device=device)
+    wp.launch(near_kernel, dim=n, inputs=[mesh.id, wp.vec3(*centre), step, reach, near], device=device)
     tiles = (np.argwhere(near.numpy() > 0) * TILE).astype(np.int32)
-    volume = wp.Volume.allocate_by_tiles(wp.array(tiles, dtype=wp.vec3i, device="cpu"), voxel_size=voxel,
-                                         bg_value=band, translation=tuple(origin), device="cpu")
-    active = volume.get_tiles(wp.empty(volume.get_tile_count(), dtype=wp.vec3i, device="cpu"))
+    volume = wp.Volume.allocate_by_tiles(wp.array(tiles, dtype=wp.vec3i, device=device), voxel_size=voxel,
+                                         bg_value=band, translation=tuple(origin), device=device)
+    active = volume.get_tiles(wp.empty(volume.get_tile_count(), dtype=wp.vec3i, device=device))
     # every voxel of an active tile is within reach + half_diag of the surface: the query always hits
     wp.launch(fill_kernel, dim=(active.shape[0], TILE, TILE, TILE),
-              inputs=[volume.id, mesh.id, float(reach + 2 * half_diag), active], device="cpu")
+              inputs=[volume.id, mesh.id, float(reach + 2 * half_diag), active], device=device)
     return volume
 
 
@@ -109,48 +109,52 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--build-repeats", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--device", default="cpu", help='Warp device, e.g. "cuda:0" (timings above are one CPU thread)')
     args = ap.parse_args()
     wp.config.quiet = True
     wp.init()
+    dev = args.device
 
     cfg = OmegaConf.load(args.task)
     part = make_task(cfg.name, **OmegaConf.to_container(cfg.kwargs, resolve=True)).passive
     hub, band = part.mesh, args.band_voxels * args.voxel
-    mesh = wp.Mesh(points=wp.array(hub.vertices, dtype=wp.vec3, device="cpu"),
-                   indices=wp.array(hub.faces.reshape(-1), dtype=wp.int32, device="cpu"))
+    mesh = wp.Mesh(points=wp.array(hub.vertices, dtype=wp.vec3, device=dev),
+                   indices=wp.array(hub.faces.reshape(-1), dtype=wp.int32, device=dev))
     lo, hi = hub.bounds
 
-    build_volume(mesh, lo, hi, 8 * args.voxel, 8 * band)  # warm-up (kernel load), coarse
+    build_volume(mesh, lo, hi, 8 * args.voxel, 8 * band, dev)  # warm-up (kernel load), coarse
     volume, build_s = None, []
     for _ in range(args.build_repeats):
         del volume
         t0 = time.perf_counter()
-        volume = build_volume(mesh, lo, hi, args.voxel, band)
+        volume = build_volume(mesh, lo, hi, args.voxel, band, dev)
+        wp.synchronize_device(dev)
         build_s.append(time.perf_counter() - t0)
 
-    raw = wp.array(near_surface_points(hub, args.points, band, args.seed), dtype=wp.vec3, device="cpu")
-    exact = wp.empty(args.points, dtype=float, device="cpu")
-    wp.launch(bvh_kernel, dim=args.points, inputs=[mesh.id, 2 * band, raw, exact], device="cpu")
+    raw = wp.array(near_surface_points(hub, args.points, band, args.seed), dtype=wp.vec3, device=dev)
+    exact = wp.empty(args.points, dtype=float, device=dev)
+    wp.launch(bvh_kernel, dim=args.points, inputs=[mesh.id, 2 * band, raw, exact], device=dev)
     keep = np.abs(exact.numpy()) <= band
     shuffled, d_exact = raw.numpy()[keep], exact.numpy()[keep].astype(np.float64)
     n = len(d_exact)
     # the same points in tile order: coherent access, as one world's neighbouring samples in the simulator
     key = np.floor((shuffled - lo) / (TILE * args.voxel)).astype(np.int64)
     pts = {"random": shuffled, "tiled": shuffled[np.lexsort((key[:, 0], key[:, 1], key[:, 2]))]}
-    pts = {o: wp.array(v, dtype=wp.vec3, device="cpu") for o, v in pts.items()}
+    pts = {o: wp.array(v, dtype=wp.vec3, device=dev) for o, v in pts.items()}
 
-    shape = part.sdf_shape("cpu")
+    shape = part.sdf_shape(dev)
     launch = {
-        "volume": lambda p, o: wp.launch(volume_kernel, dim=n, inputs=[volume.id, p, o], device="cpu"),
-        "bvh": lambda p, o: wp.launch(bvh_kernel, dim=n, inputs=[mesh.id, band + args.voxel, p, o], device="cpu"),
-        "sim": lambda p, o: wp.launch(sdf_eval_kernel, dim=n, inputs=[shape, p, o], device="cpu"),
+        "volume": lambda p, o: wp.launch(volume_kernel, dim=n, inputs=[volume.id, p, o], device=dev),
+        "bvh": lambda p, o: wp.launch(bvh_kernel, dim=n, inputs=[mesh.id, band + args.voxel, p, o], device=dev),
+        "sim": lambda p, o: wp.launch(sdf_eval_kernel, dim=n, inputs=[shape, p, o], device=dev),
     }
-    out = {(k, o): wp.empty(n, dtype=float, device="cpu") for k in launch for o in pts}
+    out = {(k, o): wp.empty(n, dtype=float, device=dev) for k in launch for o in pts}
     times: dict[tuple[str, str], list[float]] = {ko: [] for ko in out}
     for r in range(args.repeats + 1):  # interleaved, so a neighbour's load affects all alike; round 0 warms up
         for (k, o), dist in out.items():
             t0 = time.perf_counter()
             launch[k](pts[o], dist)
+            wp.synchronize_device(dev)  # a CUDA launch returns before it has run
             times[k, o] += [time.perf_counter() - t0] if r else []
     rate = {ko: n / statistics.median(v) for ko, v in times.items()}
 
@@ -187,6 +191,7 @@ def main() -> None:
           f"{res['build_s_median']:.2f} s; sign errors {res['vol_sign_errors']} ({res['vol_sign_errors_beyond_1um']} "
           f"beyond 1 µm); volume/BVH {res['ratio_volume_vs_bvh']:.2f}x random, {res['ratio_volume_vs_bvh_tiled']:.2f}x tiled")
     print(json.dumps(res))
+
 
 if __name__ == "__main__":
     main()
