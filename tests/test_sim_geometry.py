@@ -6,8 +6,50 @@ import trimesh
 import warp as wp
 
 from warp_assembly.geometry.parts import Part, Primitive, cluster_points
-from warp_assembly.geometry.sdf import SdfShape, sdf_eval, sdf_eval_masked, sdf_relevant_mask
+from warp_assembly.geometry.sdf import (
+    SdfShape,
+    sdf_box,
+    sdf_contact_normal_masked,
+    sdf_cylinder,
+    sdf_eval,
+    sdf_eval_masked,
+    sdf_eval_owner_masked,
+    sdf_owner_normal,
+    sdf_relevant_mask,
+)
+from warp_assembly.sim.kernels import cpu_flags_with_inlining
 from warp_assembly.tasks.library import make_task
+
+
+@wp.kernel
+def _primitive_kernel(points: wp.array(dtype=wp.vec3), box_out: wp.array(dtype=float), cyl_out: wp.array(dtype=float)):
+    t = wp.tid()
+    box_out[t] = sdf_box(points[t], wp.vec3(0.02, 0.01, 0.005))
+    cyl_out[t] = sdf_cylinder(points[t], 0.004, 0.01)
+
+
+def test_box_and_cylinder_distances_match_their_closed_forms():
+    # every region: inside (the distance to the nearest face), beside a face, beyond an edge or a rim corner
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(-0.03, 0.03, size=(20000, 3))
+    pts[:5000] *= 0.2  # many inside both
+    box, cyl = wp.zeros(len(pts), dtype=float), wp.zeros(len(pts), dtype=float)
+    wp.launch(_primitive_kernel, dim=len(pts), inputs=[wp.array(pts, dtype=wp.vec3), box, cyl])
+    q = np.abs(pts) - [0.02, 0.01, 0.005]
+    box_ref = np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(1), 0)
+    dr, dz = np.hypot(pts[:, 0], pts[:, 1]) - 0.004, np.abs(pts[:, 2]) - 0.01
+    cyl_ref = np.hypot(np.maximum(dr, 0), np.maximum(dz, 0)) + np.minimum(np.maximum(dr, dz), 0)
+    for got, ref in ((box.numpy(), box_ref), (cyl.numpy(), cyl_ref)):
+        assert (ref < 0).sum() > 1000 and (ref > 0).sum() > 10000
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8)
+
+
+def test_cpu_flags_raise_inlining_and_keep_the_rest():
+    flags = cpu_flags_with_inlining("-march=native -mllvm=-inline-threshold=9000 -mllvm -inline-cold-callsite-threshold=3"
+                                    " -mllvm=-slp-recursion-max-depth=4")
+    assert flags.split() == ["-march=native", "-mllvm=-slp-recursion-max-depth=4", "-mllvm=-inline-threshold=50000",
+                             "-mllvm=-inline-cold-callsite-threshold=20000"]
+    assert cpu_flags_with_inlining(None).startswith("-march=native ")
 
 
 @pytest.fixture(scope="module")
@@ -114,6 +156,28 @@ def test_cluster_masks_keep_every_penetration(plate):
     assert relevant.sum() > 500
     assert np.array_equal(f[relevant], m[relevant])
     assert ((m < 0) == (f < 0))[f > -margin].all()
+
+
+@wp.kernel
+def _owner_kernel(shape: SdfShape, points: wp.array(dtype=wp.vec3), mask: int, value: wp.array(dtype=float),
+                  fused: wp.array(dtype=float), normal: wp.array(dtype=wp.vec3), fused_normal: wp.array(dtype=wp.vec3)):
+    t = wp.tid()
+    value[t] = sdf_eval_masked(shape, points[t], mask)
+    normal[t] = sdf_contact_normal_masked(shape, points[t], 1e-5, mask)
+    d, owner = sdf_eval_owner_masked(shape, points[t], mask)
+    fused[t] = d
+    fused_normal[t] = sdf_owner_normal(shape, owner, points[t], 1e-5)
+
+
+def test_fused_value_and_owner_equal_the_separate_queries(plate):
+    # the frame kernel takes a sample's value and its deciding primitive from one pass: the same numbers
+    pts = np.random.default_rng(4).uniform(plate.mesh.bounds[0] - 0.005, plate.mesh.bounds[1] + 0.005, size=(5000, 3))
+    out = [wp.zeros(len(pts), dtype=t) for t in (float, float, wp.vec3, wp.vec3)]
+    for mask in (-1, 0b011, 0b101):
+        wp.launch(_owner_kernel, dim=len(pts), inputs=[plate.sdf_shape("cpu"), wp.array(pts, dtype=wp.vec3), mask, *out])
+        value, fused, normal, fused_normal = (a.numpy() for a in out)
+        assert np.array_equal(value, fused) and np.array_equal(normal, fused_normal)
+        assert (value < 0).sum() > 500
 
 
 def test_samples_lie_on_the_surface_and_edges_on_sharp_features(plate):

@@ -52,17 +52,21 @@ class SdfShape:
 @wp.func
 def sdf_box(p: wp.vec3, h: wp.vec3) -> float:
     q = wp.vec3(wp.abs(p[0]) - h[0], wp.abs(p[1]) - h[1], wp.abs(p[2]) - h[2])
-    outside = wp.length(wp.vec3(wp.max(q[0], 0.0), wp.max(q[1], 0.0), wp.max(q[2], 0.0)))
-    inside = wp.min(wp.max(q[0], wp.max(q[1], q[2])), 0.0)
-    return outside + inside
+    m = wp.max(q[0], wp.max(q[1], q[2]))
+    if m <= 0.0:  # inside (the common case for contact samples): no square root
+        return m
+    return wp.length(wp.vec3(wp.max(q[0], 0.0), wp.max(q[1], 0.0), wp.max(q[2], 0.0)))
 
 
 @wp.func
 def sdf_cylinder(p: wp.vec3, radius: float, half_height: float) -> float:
     dr = wp.sqrt(p[0] * p[0] + p[1] * p[1]) - radius
     dz = wp.abs(p[2]) - half_height
-    outside = wp.sqrt(wp.max(dr, 0.0) * wp.max(dr, 0.0) + wp.max(dz, 0.0) * wp.max(dz, 0.0))
-    return wp.min(wp.max(dr, dz), 0.0) + outside
+    # outside the mantle and beyond a cap: the distance to the rim; otherwise the larger excess
+    # (sqrt(x^2) = |x| in IEEE arithmetic, so this equals the closed form bit for bit)
+    if dr > 0.0 and dz > 0.0:
+        return wp.sqrt(dr * dr + dz * dz)
+    return wp.max(dr, dz)
 
 
 @wp.func
@@ -262,28 +266,41 @@ def sdf_eval_masked(shape: SdfShape, p: wp.vec3, mask: int) -> float:
 
 
 @wp.func
-def sdf_contact_normal_masked(shape: SdfShape, p: wp.vec3, eps: float, mask: int) -> wp.vec3:
-    """Outward unit normal at ``p``: the gradient of the primitive that decides the CSG value (flipped
-    for a cut); exact for boxes and cylinders, central differences on grids. Only evaluated for
-    penetrating samples, so the cheap ``sdf_eval`` does the culling."""
+def sdf_eval_owner_masked(shape: SdfShape, p: wp.vec3, mask: int):
+    """``sdf_eval_masked`` and the primitive that decides it (its *owner*: the nearest union, or the cut
+    that carves the point out), in one pass: ``(d, owner)``."""
     d = SDF_FAR
     owner = int(0)
-    # a single primitive (mesh and grid parts) owns every point: no extra query to find it
-    for i in range(wp.where(shape.count > 1, shape.count, 0)):
+    for i in range(shape.count):
         if (mask >> i) & 1:
             di = sdf_primitive(shape, i, p)
             if shape.prim_op[i] == OP_UNION:
                 if di < d:
                     d = di
                     owner = i
-            else:
-                if -di > d:
-                    d = -di
-                    owner = i
+            elif -di > d:
+                d = -di
+                owner = i
+    return d, owner
+
+
+@wp.func
+def sdf_owner_normal(shape: SdfShape, owner: int, p: wp.vec3, eps: float) -> wp.vec3:
+    """Outward unit normal at ``p`` of the solid whose value primitive ``owner`` decides: that primitive's
+    gradient, flipped for a cut; exact for boxes, cylinders and meshes, central differences on grids."""
     n = sdf_primitive_grad(shape, owner, p, eps)
     if shape.prim_op[owner] == OP_SUBTRACT:
         n = -n
     return n
+
+
+@wp.func
+def sdf_contact_normal_masked(shape: SdfShape, p: wp.vec3, eps: float, mask: int) -> wp.vec3:
+    """Outward unit normal at ``p`` (``sdf_owner_normal`` of the deciding primitive among ``mask``'s)."""
+    owner = int(0)
+    if shape.count > 1:  # a single primitive (mesh and grid parts) owns every point: no extra query
+        d, owner = sdf_eval_owner_masked(shape, p, mask)
+    return sdf_owner_normal(shape, owner, p, eps)
 
 
 @wp.func

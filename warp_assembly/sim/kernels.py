@@ -14,9 +14,9 @@ import warp as wp
 from warp_assembly.geometry.sdf import (
     SDF_FAR,
     SdfShape,
-    sdf_contact_normal_masked,
     sdf_eval,
-    sdf_eval_masked,
+    sdf_eval_owner_masked,
+    sdf_owner_normal,
     sdf_relevant_mask,
 )
 from warp_assembly.sim.contact import (
@@ -33,8 +33,30 @@ from warp_assembly.sim.coupling import CouplingParams, add_coupling, coupling_wr
 from warp_assembly.sim.model import Samples, StepParams
 from warp_assembly.sim.status import Status
 
+def cpu_flags_with_inlining(base: str | None) -> str:
+    """Warp's CPU compiler flags ``base`` (``None``: host features only) with LLVM's inlining thresholds raised.
+
+    The frame kernel is one deep call tree (SDF primitives inside CSG loops inside the sample loops) that the
+    default thresholds (9000 / 3000) leave partly out of line: 50000 / 20000 measured about 10 % faster on the
+    peg-in-hole benchmark, with trajectories bit for bit the same (``docs/simulator.md``)."""
+    tokens = (base if base is not None else "-march=native").split()
+    kept, skip = [], False
+    for i, t in enumerate(tokens):
+        if skip:
+            skip = False
+            continue
+        if t == "-mllvm" and i + 1 < len(tokens) and "inline" in tokens[i + 1]:
+            skip = True
+            continue
+        if "inline-threshold" in t or "inline-cold-callsite-threshold" in t:
+            continue
+        kept.append(t)
+    return " ".join(kept + ["-mllvm=-inline-threshold=50000", "-mllvm=-inline-cold-callsite-threshold=20000"])
+
+
 # the fused kernel is never differentiated (see differentiable.py); skipping adjoints keeps it lean
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options({"enable_backward": False,
+                       "cpu_compiler_flags": cpu_flags_with_inlining(getattr(wp.config, "cpu_compiler_flags", None))})
 
 # a sample's depth grows at most by the motion of the part (SDFs are 1-Lipschitz): a deeper new contact was
 # missed before, a defect that flags the world; the factor and the slack cover float rounding and grids
@@ -212,10 +234,10 @@ def frame_kernel(
                     for i in range(active_samples.start[c], active_samples.start[c + 1]):
                         r = R * active_samples.points[i]
                         x = p + r
-                        phi = sdf_eval_masked(passive, x, mask)
+                        phi, owner = sdf_eval_owner_masked(passive, x, mask)
                         if phi < 0.0:
                             d = -phi
-                            n = sdf_contact_normal_masked(passive, x, prm.normal_eps, mask)
+                            n = sdf_owner_normal(passive, owner, x, prm.normal_eps)
                             sys = add_anchored_contact(sys, prm, d, n, r, u_prev, i, stamp, tid, anchor_s_out,
                                                        anchor_stamp_out)
                             sub_deepest = wp.max(sub_deepest, d)
@@ -237,10 +259,10 @@ def frame_kernel(
                     for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
                         e = passive_samples.points[i]
                         ea = Rt * (e - p)
-                        phi = sdf_eval_masked(active, ea, mask)
+                        phi, owner = sdf_eval_owner_masked(active, ea, mask)
                         if phi < 0.0:
                             d = -phi
-                            n = -(R * sdf_contact_normal_masked(active, ea, prm.normal_eps, mask))
+                            n = -(R * sdf_owner_normal(active, owner, ea, prm.normal_eps))
                             sys = add_anchored_contact(sys, prm, d, n, e - p, u_prev, na + i, stamp, tid,
                                                        anchor_s_out, anchor_stamp_out)
                             sub_deepest = wp.max(sub_deepest, d)
