@@ -299,7 +299,7 @@ def sdf_contact_normal_masked(shape: SdfShape, p: wp.vec3, eps: float, mask: int
     """Outward unit normal at ``p`` (``sdf_owner_normal`` of the deciding primitive among ``mask``'s)."""
     owner = int(0)
     if shape.count > 1:  # a single primitive (mesh and grid parts) owns every point: no extra query
-        d, owner = sdf_eval_owner_masked(shape, p, mask)
+        _d, owner = sdf_eval_owner_masked(shape, p, mask)
     return sdf_owner_normal(shape, owner, p, eps)
 
 

@@ -33,6 +33,7 @@ from warp_assembly.sim.coupling import CouplingParams, add_coupling, coupling_wr
 from warp_assembly.sim.model import Samples, StepParams
 from warp_assembly.sim.status import Status
 
+
 def cpu_flags_with_inlining(base: str | None) -> str:
     """Warp's CPU compiler flags ``base`` (``None``: host features only) with LLVM's inlining thresholds raised.
 
