@@ -77,7 +77,8 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
     budget = budget_for_k(sk.k, sk.param_budget, {int(k): int(v) for k, v in sk.budget_exceptions.items()})
     units = int(sk.units) if sk.units is not None else units_for_budget(budget, sk.cell, sk.head, sk.k, n_inputs(features))
     model_cfg = ModelConfig(cell=sk.cell, head=sk.head, units=units, k=sk.k, features=features,
-                            dropout=sk.dropout, sigma_floor=sk.sigma_floor, stride=sk.stride)
+                            dropout=sk.dropout, sigma_floor=sk.sigma_floor, stride=sk.stride,
+                            start_padding=int(sk.start_padding))
     train_cfg = TrainConfig(**OmegaConf.to_container(cfg.train), seed=int(cfg.seed), device=str(cfg.device))
     dataset = Path(to_absolute_path(cfg.dataset))
     train_demos, valid_demos = select_demos(load_demos(dataset), str(cfg.train_mask), str(cfg.valid_mask))

@@ -31,6 +31,10 @@ class ModelConfig:
     N = 0 baseline). ``head``: ``"mdn"`` (``k`` kernels) or ``"mse"`` (deterministic baseline).
     ``units`` is m; ``features`` the input subset of section 5.1.5; ``stride`` the number of recorded steps
     between two network steps (1 = the recording rate), which inference needs to step at the same rate.
+    ``start_padding`` (network steps, 0 = the thesis' sampling): training prepends that many *rest rows*
+    (the demo's first pose, zero twist, zero wrench) to every demonstration, so the first seconds of a demo
+    become labels too (without it a label needs N full steps of history, and the first N · stride recorded
+    steps never are one); inference primes a fresh world's encoder with as many rest rows of its start pose.
     """
 
     cell: str = "lstm"
@@ -41,6 +45,7 @@ class ModelConfig:
     dropout: float = 0.1
     sigma_floor: float = 1e-3
     stride: int = 1
+    start_padding: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "features", parse_features(self.features))
@@ -52,6 +57,8 @@ class ModelConfig:
             raise ValueError(f"units, k and stride must be >= 1; got {self.units}, {self.k}, {self.stride}")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must lie in [0, 1); got {self.dropout}")
+        if self.start_padding < 0:
+            raise ValueError(f"start_padding must be >= 0 network steps; got {self.start_padding}")
 
     @property
     def n_inputs(self) -> int:
@@ -67,6 +74,8 @@ class ModelConfig:
         """Plain-Python form for checkpoints and JSON."""
         d = asdict(self)
         d["features"] = list(self.features)
+        if d["start_padding"] == 0:
+            d.pop("start_padding")  # checkpoints from before the option compare (and resume) as they did
         return d
 
 

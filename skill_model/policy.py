@@ -32,6 +32,9 @@ class SkillPolicy:
     model was trained on unscaled wrenches: fed back as applied, ``strength > 1`` compounds every step
     (``f_{t+1} ≈ strength · f_t``) and the wrench runs away to the device limit.
     Random draws come from a ``torch.Generator`` seeded with ``seed`` on ``device``.
+    A model trained with ``start_padding`` P (:class:`~skill_model.model.ModelConfig`) had P rest rows before
+    every demonstration; a fresh world (after :meth:`reset`) is primed the same way at its first tick: the
+    encoder first runs over P rows of its current pose with zero twist and wrench.
 
     Bad inputs are handled per world: a world whose ``x``, ``x_dot`` or ``f_h_prev`` holds NaN/inf or whose
     ``x`` quaternion is not unit (or whose prediction comes out non-finite) gets a non-zero
@@ -71,6 +74,9 @@ class SkillPolicy:
         self._state = self._initial
         self._f_h = torch.zeros(num_worlds, 6, device=self.device)
         self._age = torch.zeros(num_worlds, dtype=torch.long, device=self.device)
+        # worlds that have not taken a prediction since their reset (primed first when start_padding > 0)
+        self._fresh = torch.ones(num_worlds, dtype=torch.bool, device=self.device)
+        self._maybe_fresh = True
         self.status = torch.zeros(num_worlds, dtype=torch.int8, device=self.device)
         # frame phases (mod hold) at which some world may be due; a superset, so no device sync is needed
         self._frame = 0
@@ -91,6 +97,8 @@ class SkillPolicy:
             self._state = self._initial
             self._f_h = torch.zeros_like(self._f_h)
             self._age = torch.zeros_like(self._age)
+            self._fresh = torch.ones_like(self._fresh)
+            self._maybe_fresh = True
             self.status = torch.zeros_like(self.status)
             self._phases = {phase}
             return
@@ -101,6 +109,8 @@ class SkillPolicy:
         self._state = self._merge(keep, self._state, self._initial)
         self._f_h = torch.where(mask[:, None], 0.0, self._f_h)
         self._age = torch.where(mask, 0, self._age)
+        self._fresh = self._fresh | mask
+        self._maybe_fresh = True
         self.status = torch.where(mask, 0, self.status).to(torch.int8)
         self._phases.add(phase)
 
@@ -124,19 +134,37 @@ class SkillPolicy:
         rows = torch.where(good[:, None], rows, self.model.in_mean.to(rows.dtype)[None, :])
         if self._frame % self.hold in self._phases:
             due = self._age % self.hold == 0
-            params, state = self.model(self.model.standardise_inputs(rows).unsqueeze(1), self._state)
+            params, state = self.model(self.model.standardise_inputs(rows).unsqueeze(1), self._primed(rows, due & good))
             f_h = self.strength * self.model.wrench_from_standard(self._draw(params))
             out_bad = good & ~torch.isfinite(f_h.sum(dim=1)) & due
             status = torch.where(out_bad, torch.full_like(status, 3), status)
             take = due & (status == 0)
             self._state = self._merge(take, state, self._state)
             self._f_h = torch.where(take[:, None], f_h, self._f_h)
+            self._fresh = self._fresh & ~take
         ok = status == 0
         self.status = status
         self._frame += 1
         # age runs on for flagged worlds too: their prediction phase (which `_phases` tracks) stays put
         self._age += 1
         return torch.where(ok[:, None], self._f_h, torch.zeros_like(self._f_h))
+
+    def _primed(self, rows: torch.Tensor, due: torch.Tensor):
+        """The encoder state to step from: the worlds' own, except that fresh ``due`` worlds of a model
+        trained with ``start_padding`` P start from the state after P rest rows at their pose ``rows[:, :7]``."""
+        pad = self.model.config.start_padding
+        if pad == 0 or not self._maybe_fresh:
+            return self._state
+        prime = due & self._fresh
+        # one device sync per tick, and only until every world has taken its first prediction
+        self._maybe_fresh = bool(self._fresh.any())
+        if not bool(prime.any()):
+            return self._state
+        rest = torch.zeros_like(rows)
+        rest[:, :7] = rows[:, :7]
+        seq = self.model.standardise_inputs(rest).unsqueeze(1).expand(-1, pad, -1)
+        _, primed = self.model.encode(seq, self._initial)
+        return self._merge(prime, primed, self._state)
 
     def _draw(self, params: MixtureParams) -> torch.Tensor:
         if self.mode == "mean":

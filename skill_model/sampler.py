@@ -50,11 +50,16 @@ class SubsequenceSampler:
 
     @classmethod
     def from_demos(
-        cls, demos: Sequence[DemoLike], to_inputs, to_labels, memory: int, seed: int, stride: int = 1
+        cls, demos: Sequence[DemoLike], to_inputs, to_labels, memory: int, seed: int, stride: int = 1,
+        start_padding: int = 0,
     ) -> SubsequenceSampler:
         """Build from demonstrations; ``to_inputs (ΣT, 19) -> (ΣT, F)`` and ``to_labels (ΣT, 6) -> (ΣT, 6)``
-        standardise (and select) in numpy."""
-        rows, lengths = stack_demos(demos)
+        standardise (and select) in numpy. ``start_padding`` network steps of rest rows go before each demo
+        (:func:`pad_starts`), at most ``memory``: then pivots start ``(memory - start_padding) · stride`` steps
+        into each demo, and every label is still a recorded wrench."""
+        if not 0 <= start_padding <= memory:
+            raise ValueError(f"start_padding must lie in [0, memory N = {memory}] network steps; got {start_padding}")
+        rows, lengths = pad_starts(*stack_demos(demos), start_padding * stride)
         return cls(to_inputs(rows), to_labels(rows[:, -WRENCH_DIM:]), lengths, memory, seed, stride)
 
     def pivots(self, batch_size: int) -> np.ndarray:
@@ -78,3 +83,22 @@ class SubsequenceSampler:
     @rng_state.setter
     def rng_state(self, state: dict) -> None:
         self._rng.bit_generator.state = state
+
+
+def rest_rows(x: np.ndarray, count: int) -> np.ndarray:
+    """``count`` rows ``(count, 19)`` of a part at rest at pose ``x (7,)``: zero twist, zero wrench."""
+    rows = np.zeros((count, 7 + 2 * WRENCH_DIM), dtype=np.float64)
+    rows[:, :7] = x
+    return rows
+
+
+def pad_starts(rows: np.ndarray, lengths: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Concatenated demos ``rows (ΣT, 19)``, ``lengths (D,)`` with ``count`` rest rows at each demo's first
+    pose put before it (:func:`rest_rows`): ``(rows (ΣT + D·count, 19), lengths + count)``."""
+    if count == 0:
+        return rows, lengths
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    parts = []
+    for s, n in zip(starts, lengths):
+        parts += [rest_rows(rows[s, :7], count).astype(rows.dtype), rows[s : s + n]]
+    return np.concatenate(parts, axis=0), lengths + count

@@ -106,9 +106,9 @@ def _samplers(model: SkillModel, train_demos, valid_demos, memory: int, seeds) -
     def to_inputs(rows):
         return inputs.apply(rows)[:, cols]
 
-    stride = model.config.stride
-    train = SubsequenceSampler.from_demos(train_demos, to_inputs, labels.apply, memory, seeds[0], stride)
-    valid = SubsequenceSampler.from_demos(valid_demos, to_inputs, labels.apply, memory, seeds[1], stride)
+    stride, pad = model.config.stride, model.config.start_padding
+    train = SubsequenceSampler.from_demos(train_demos, to_inputs, labels.apply, memory, seeds[0], stride, pad)
+    valid = SubsequenceSampler.from_demos(valid_demos, to_inputs, labels.apply, memory, seeds[1], stride, pad)
     return train, valid
 
 

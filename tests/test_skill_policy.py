@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from skill_model.checkpoint import model_payload, save_checkpoint
+from skill_model.mdn import mixture_mean
 from skill_model.model import ModelConfig
 from skill_model.policy import SkillPolicy
 from skill_model.synthetic import synthetic_demos
@@ -129,3 +130,32 @@ def test_policy_from_checkpoint_and_input_errors(demos, tmp_path):
     with pytest.raises(ValueError, match="mode"):
         SkillPolicy(model, 2, mode="greedy")
     np.testing.assert_array_equal(policy.model.config.features, ("x", "x_dot"))
+
+
+def test_a_padded_model_is_primed_like_its_training_windows(demos, tmp_path):
+    """A fresh world's first prediction is the model's on [P rest rows of its pose, its first row], the window
+    that training with start_padding P gives the demos' first step; a reset world is primed again."""
+    pad = 4
+    model = _model(demos, start_padding=pad)
+    x, xd, f = _inputs(3, 12)
+
+    def first_window(t):
+        rest = torch.cat([x[t], torch.zeros(3, 12)], -1)[:, None].expand(-1, pad, -1)
+        seq = torch.cat([rest, torch.cat([x[t], xd[t], f[t]], -1)[:, None]], 1)
+        with torch.no_grad():
+            params, _ = model(model.standardise_inputs(seq))
+        return model.wrench_from_standard(mixture_mean(params))
+
+    path = save_checkpoint(tmp_path / "padded.pt", model_payload(model))
+    policy = SkillPolicy.from_checkpoint(path, 3, mode="mean")
+    assert policy.model.config.start_padding == pad
+    torch.testing.assert_close(policy.act(x[0], xd[0], f[0]), first_window(0), rtol=1e-5, atol=1e-5)
+    unpadded = SkillPolicy(_model(demos), 3, mode="mean").act(x[0], xd[0], f[0])
+    assert (unpadded - first_window(0)).abs().max() > 1e-3  # priming changes the prediction
+    for t in range(1, 6):
+        out = policy.act(x[t], xd[t], f[t])
+    assert (out - first_window(5)).abs().max() > 1e-3  # later ticks carry their history, not a fresh priming
+    policy.reset(torch.tensor([False, True, False]))
+    out = policy.act(x[6], xd[6], f[6])
+    torch.testing.assert_close(out[1], first_window(6)[1], rtol=1e-5, atol=1e-5)
+    assert (out[0] - first_window(6)[0]).abs().max() > 1e-3

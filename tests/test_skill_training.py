@@ -7,7 +7,7 @@ import torch
 from skill_model.curves import plateau_index, read_curve_csv, time_to_plateau
 from skill_model.mdn import mixture_mean
 from skill_model.model import ModelConfig
-from skill_model.sampler import SubsequenceSampler
+from skill_model.sampler import SubsequenceSampler, pad_starts
 from skill_model.synthetic import SyntheticDemo, synthetic_demos
 from skill_model.training import TrainConfig, train
 
@@ -42,6 +42,32 @@ def test_sampler_draws_contiguous_subsequences_inside_one_demo(memory, stride):
         sel = demo[:, -1] == d
         assert set(step[sel, -1].astype(int)) == set(range(memory * stride, lengths[d] - stride))
         assert abs(sel.mean() - 1 / 3) < 0.02
+
+
+@pytest.mark.parametrize("memory,stride,pad", [(3, 2, 3), (4, 3, 2)])
+def test_start_padding_makes_the_first_steps_labels(memory, stride, pad):
+    lengths = np.array([30, 45])
+    demo = np.repeat(np.arange(2), lengths)
+    step = np.concatenate([np.arange(n) for n in lengths])
+    rows = np.zeros((len(demo), 19))
+    rows[:, 0], rows[:, 1], rows[:, 2] = demo, step, 7.0  # x: (demo, step, 7), then x_dot and f_h = step + 1
+    rows[:, 7:] = step[:, None] + 1.0
+    padded, plen = pad_starts(rows, lengths, pad * stride)
+    np.testing.assert_array_equal(plen, lengths + pad * stride)
+    s = SubsequenceSampler(padded, padded[:, -6:], plen, memory=memory, seed=0, stride=stride)
+    inputs, y = s.sample(20_000)
+    rest = inputs[..., 7] == 0  # a rest row: the demo's first pose, zero twist and wrench
+    assert rest.any() and (inputs[..., 7:][rest] == 0).all() and (inputs[..., 1][rest] == 0).all()
+    assert (y[:, 0] >= 1).all()  # every label is a recorded wrench, never a rest row's
+    real_step = inputs[..., 7] - 1
+    np.testing.assert_array_equal(np.diff(real_step[~rest.any(1)], axis=1), stride)
+    pivot = real_step[:, -1]
+    np.testing.assert_array_equal(y[:, 0] - 1, pivot + stride)
+    for d, n in enumerate(lengths):  # pivots from (N - P) s on: the first seconds are labels now
+        assert set(pivot[inputs[:, -1, 0] == d].astype(int)) == set(range((memory - pad) * stride, n - stride))
+    # the rest rows sit before the real ones, and only before
+    first_real = np.argmax(~rest, axis=1)
+    assert (rest == (np.arange(memory + 1)[None] < first_real[:, None])).all()
 
 
 def test_sampler_resumes_its_random_stream():
@@ -182,6 +208,10 @@ def test_train_rejects_bad_inputs(tmp_path):
         TrainConfig(eval_interval=300, checkpoint_interval=1000)
     with pytest.raises(ValueError, match="wrench_input_noise must be finite"):
         TrainConfig(wrench_input_noise=-0.1)
+    with pytest.raises(ValueError, match=r"start_padding must lie in \[0, memory N = 3\]"):
+        train(ModelConfig(start_padding=4), tr, tr, TrainConfig(memory=3), tmp_path, progress=False)
+    with pytest.raises(ValueError, match="start_padding must be >= 0"):
+        ModelConfig(start_padding=-1)
     with pytest.raises(ValueError, match="needs f_h among the model's features"):
         train(ModelConfig(features="x,x_dot"), tr, tr, TrainConfig(memory=3, wrench_input_noise=0.5), tmp_path, progress=False)
 

@@ -10,3 +10,5 @@ dropout: 0.1           # on the encoding, section 5.1.3
 sigma_floor: 1.0e-3    # sigma = sigma_floor + exp(z), standardised units
 stride: 10             # recorded steps per network step: the skill ticks at 10 Hz on 100 Hz data (section 3.3.5,
                        # 5-20 Hz); at stride 1 it learns f_h_{t+1} ≈ f_h_t and sits in its pause mode in closed loop
+start_padding: 0       # rest rows (network steps, <= memory N) before each demo in training, and as many to
+                       # prime inference: the demos' first N·stride steps become labels (docs/imitation_fidelity.md)
