@@ -45,8 +45,8 @@ def test_box_and_cylinder_distances_match_their_closed_forms():
 
 
 def test_cpu_flags_raise_inlining_and_keep_the_rest():
-    flags = cpu_flags_with_inlining("-march=native -mllvm=-inline-threshold=9000 -mllvm -inline-cold-callsite-threshold=3"
-                                    " -mllvm=-slp-recursion-max-depth=4")
+    flags = cpu_flags_with_inlining("-march=native -mllvm=-inline-threshold=9000"
+                                    " -mllvm -inline-cold-callsite-threshold=3 -mllvm=-slp-recursion-max-depth=4")
     assert flags.split() == ["-march=native", "-mllvm=-slp-recursion-max-depth=4", "-mllvm=-inline-threshold=50000",
                              "-mllvm=-inline-cold-callsite-threshold=20000"]
     assert cpu_flags_with_inlining(None).startswith("-march=native ")
@@ -174,7 +174,8 @@ def test_fused_value_and_owner_equal_the_separate_queries(plate):
     pts = np.random.default_rng(4).uniform(plate.mesh.bounds[0] - 0.005, plate.mesh.bounds[1] + 0.005, size=(5000, 3))
     out = [wp.zeros(len(pts), dtype=t) for t in (float, float, wp.vec3, wp.vec3)]
     for mask in (-1, 0b011, 0b101):
-        wp.launch(_owner_kernel, dim=len(pts), inputs=[plate.sdf_shape("cpu"), wp.array(pts, dtype=wp.vec3), mask, *out])
+        wp.launch(_owner_kernel, dim=len(pts),
+                  inputs=[plate.sdf_shape("cpu"), wp.array(pts, dtype=wp.vec3), mask, *out])
         value, fused, normal, fused_normal = (a.numpy() for a in out)
         assert np.array_equal(value, fused) and np.array_equal(normal, fused_normal)
         assert (value < 0).sum() > 500
