@@ -21,7 +21,8 @@ sizes:
     eval: {rollouts: 3, batch: 3, time_limits: [0.2, 0.3], record_worlds: 0,
            variants: [{name: fixed, starts: fixed, rollouts: 2}, {name: strength_1, strength: 1.0}]}
     sweeps: {k: [1, 4], memory: [1, 5], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
-             quality: [q1_q2, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn], wrench_noise: [0.0, 2.0]}
+             quality: [q1_q2, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn], wrench_noise: [0.0, 2.0],
+             start_padding: [0, 25]}
     studies: smoke
     experiments: smoke
     controller: {trials: 2, batch: 2, time_limit: 0.2}
@@ -37,7 +38,7 @@ sizes:
            variants: [{name: fixed, starts: fixed, rollouts: 20}, {name: strength_1, strength: 1.0}]}
     sweeps: {k: [1, 2, 4, 8, 16, 32], memory: [1, 5, 10, 25, 50], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
              quality: [q0_q1, q1_q2, q2_q3, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn, gru_mdn],
-             wrench_noise: [0.0, 1.0, 2.0]}
+             wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25]}
     studies: full
     experiments: full
     controller: {trials: 200, batch: 200, time_limit: 20.0}
@@ -53,7 +54,7 @@ sizes:
            variants: [{name: fixed, starts: fixed, rollouts: 30}, {name: strength_1, strength: 1.0}]}
     sweeps: {k: [1, 2, 4, 8, 16, 32], memory: [1, 5, 10, 25, 50, 100, 500], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
              quality: [q0_q1, q1_q2, q2_q3, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn, gru_mdn],
-             wrench_noise: [0.0, 1.0, 2.0]}
+             wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25]}
     studies: full
     experiments: full
     controller: {trials: 1000, batch: 1000, time_limit: 60.0}

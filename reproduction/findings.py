@@ -267,6 +267,8 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out.append(f_sim)
         elif name == "wrench_noise":
             out.append(check_wrench_noise(root, family, values, groups, png))
+        elif name == "start_padding":
+            out.append(check_start_padding(root, family, values, groups, png))
     out.append(check_fidelity(root, family))
     return out
 
@@ -308,17 +310,33 @@ def check_wrench_noise(root: Path, family: str, values: list[str], groups: dict[
     f = Finding(f"wrench_noise:{family}", "5.1", "ours (fidelity)", "(ours, beyond the thesis) noise on the fed-back "
                 "wrench input in training makes the skill at strength 1.0 as fast as its teachers, where the "
                 f"thesis' recipe (noise 0) is slower ({family} operators)", figures=png)
+    return _against_baseline_and_teachers(f, root, family, values, groups, "0.0", "noise")
+
+
+def check_start_padding(root: Path, family: str, values: list[str], groups: dict[str, list[SweepJob]], png: list[Path]) -> Finding:
+    """Beyond the thesis: the demos' starts padded with rest rows (with wrench noise 2.0), against the teachers."""
+    f = Finding(f"start_padding:{family}", "5.1", "ours (fidelity)", "(ours, beyond the thesis) padding the demos' "
+                "starts with rest rows (`skill.start_padding` 25), with noise 2.0 on the fed-back wrench, makes the "
+                "skill at strength 1.0 as fast as its teachers, where the noise alone (padding 0) is slower "
+                f"({family} operators)", figures=png)
+    return _against_baseline_and_teachers(f, root, family, values, groups, "0", "padding")
+
+
+def _against_baseline_and_teachers(f: Finding, root: Path, family: str, values: list[str],
+                                   groups: dict[str, list[SweepJob]], baseline: str, label: str) -> Finding:
+    """Fill ``f``: the best non-baseline setting at strength 1.0 is above ``baseline`` (intervals apart) and
+    reaches the teachers, within the shorter time limit."""
     teachers = teachers_rates(root, family)
     all_jobs = [j for v in values for j in groups[v]]
-    if "0.0" not in values or len(values) < 2 or teachers is None or not any("strength_1" in j.variants for j in all_jobs):
+    if baseline not in values or len(values) < 2 or teachers is None or not any("strength_1" in j.variants for j in all_jobs):
         return f
     short, _ = _limits(all_jobs)
     rates = {v: _rate(groups[v], short, "strength_1") for v in values}
-    best = max((v for v in values if float(v) > 0), key=lambda v: rates[v].value)
-    parts = {f"noise {best} above noise 0 (intervals apart)": rates["0.0"].high < rates[best].low,
-             f"noise {best} reaches the teachers' {teachers[short]}": _reaches(rates[best], teachers[short])}
+    best = max((v for v in values if v != baseline), key=lambda v: rates[v].value)
+    parts = {f"{label} {best} above {label} {baseline} (intervals apart)": rates[baseline].high < rates[best].low,
+             f"{label} {best} reaches the teachers' {teachers[short]}": _reaches(rates[best], teachers[short])}
     _success_finding(f, rates, parts, f"success within {short} at strength 1.0 on the reported mixed starts.")
-    f.ours = "strength 1.0: " + _rates_text(rates, "noise") + f"; teachers: {teachers[short]}"
+    f.ours = "strength 1.0: " + _rates_text(rates, label) + f"; teachers: {teachers[short]}"
     return f
 
 

@@ -23,6 +23,7 @@ SWEEPS = {
     "quality": ("train_mask", "Fig. 5.7"),
     "baselines": ("skill", "section 3.3"),
     "wrench_noise": ("train.wrench_input_noise", "ours (fidelity)"),
+    "start_padding": ("skill.start_padding", "ours (fidelity)"),
 }
 #: section-5.2 studies: script stem and thesis figure
 STUDIES = {

@@ -108,6 +108,22 @@ def test_wrench_noise_and_fidelity_verdicts_against_the_teachers(tmp_path, noise
     assert found["fidelity"].verdict == "does not", found["fidelity"]  # 30 % at strength 1.0 vs the teachers' 72 %
 
 
+@pytest.mark.parametrize("padded_rate, verdict", [(0.75, "holds"), (0.62, "partly"), (0.45, "does not")])
+def test_start_padding_verdict_against_noise_alone_and_the_teachers(tmp_path, padded_rate, verdict):
+    rng = np.random.default_rng(3)
+    sweep = tmp_path / "5.1" / "sweep_start_padding_hasty"
+    for i, (pad, rate) in enumerate({"0": 0.5, "25": padded_rate}.items()):
+        _fake_job(sweep, i, {"skill.start_padding": pad, "seed": 0}, 1.0, rng.random(300) < 0.9,
+                  variants={"strength_1": rng.random(300) < rate})
+    teachers = tmp_path / "5.1" / "teachers_hasty"
+    teachers.mkdir(parents=True)
+    _rollouts_csv(teachers / "rollouts.csv", rng.random(300) < 0.72)
+    (teachers / "results.json").write_text("{}")
+    found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "hasty")}
+    assert found["start_padding"].verdict == verdict, found["start_padding"]
+    assert "padding=25" in found["start_padding"].ours and "teachers" in found["start_padding"].ours
+
+
 def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     import yaml
 
@@ -117,7 +133,7 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert len(set(names)) == len(names)
     for needed in ("demos_default", "demos_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
                    "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite",
-                   "sweep_wrench_noise_hasty", "teachers_default"):
+                   "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "teachers_default"):
         assert needed in names
     sweep = next(j for j in jobs if j.name == "sweep_memory_default")
     assert "seed=0,2,3" in sweep.argv and "train.memory=1,5,10,25,50,100,500" in sweep.argv
@@ -147,7 +163,7 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     assert "size **smoke**" in page and page.count("| **") == len(findings)
     again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
     statuses = re.findall(r"^\S+\s+(done|ran|failed)\s+\d+ s", again.stdout, re.M)  # one line per job
-    assert again.returncode == 0 and len(statuses) == 21 and set(statuses) == {"done"}, again.stdout[-2000:]
+    assert again.returncode == 0 and len(statuses) == 22 and set(statuses) == {"done"}, again.stdout[-2000:]
 
 
 @pytest.mark.slow
