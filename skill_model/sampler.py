@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from skill_model.features import WRENCH_DIM, DemoLike, stack_demos
+from skill_model.features import ROW_WIDTH, WRENCH_DIM, DemoLike, stack_demos
 
 
 class SubsequenceSampler:
@@ -87,7 +87,7 @@ class SubsequenceSampler:
 
 def rest_rows(x: np.ndarray, count: int) -> np.ndarray:
     """``count`` rows ``(count, 19)`` of a part at rest at pose ``x (7,)``: zero twist, zero wrench."""
-    rows = np.zeros((count, 7 + 2 * WRENCH_DIM), dtype=np.float64)
+    rows = np.zeros((count, ROW_WIDTH), dtype=np.float64)
     rows[:, :7] = x
     return rows
 
