@@ -88,6 +88,14 @@ def test_quality_and_features_verdicts(tmp_path):
     assert found["features_sim"].verdict == "partly", found["features_sim"]  # x_dot alone never succeeds here
 
 
+def _fake_teachers(root: Path, family: str, success: np.ndarray) -> None:
+    """A finished ``teachers_<family>`` job whose demonstrators succeed where ``success`` is True."""
+    d = root / "5.1" / f"teachers_{family}"
+    d.mkdir(parents=True)
+    _rollouts_csv(d / "rollouts.csv", success)
+    (d / "results.json").write_text("{}")
+
+
 @pytest.mark.parametrize("noise_rate, verdict", [(0.7, "holds"), (0.45, "partly"), (0.3, "does not")])
 def test_wrench_noise_and_fidelity_verdicts_against_the_teachers(tmp_path, noise_rate, verdict):
     """The fidelity findings compare the skill at strength 1.0 with the teachers' closed-loop success on the
@@ -97,10 +105,7 @@ def test_wrench_noise_and_fidelity_verdicts_against_the_teachers(tmp_path, noise
     for i, (noise, rate) in enumerate({"0.0": 0.3, "1.0": 0.4, "2.0": noise_rate}.items()):
         _fake_job(sweep, i, {"train.wrench_input_noise": noise, "seed": 0}, 1.0, rng.random(300) < 0.9,
                   variants={"strength_1": rng.random(300) < rate})
-    teachers = tmp_path / "5.1" / "teachers_default"
-    teachers.mkdir(parents=True)
-    _rollouts_csv(teachers / "rollouts.csv", rng.random(300) < 0.72)
-    (teachers / "results.json").write_text("{}")
+    _fake_teachers(tmp_path, "default", rng.random(300) < 0.72)
     k = tmp_path / "5.1" / "sweep_k_default"
     _fake_job(k, 0, {"skill.k": 4, "seed": 0}, 1.0, rng.random(300) < 0.9, variants={"strength_1": rng.random(300) < 0.3})
     found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
@@ -115,10 +120,7 @@ def test_start_padding_verdict_against_noise_alone_and_the_teachers(tmp_path, pa
     for i, (pad, rate) in enumerate({"0": 0.5, "25": padded_rate}.items()):
         _fake_job(sweep, i, {"skill.start_padding": pad, "seed": 0}, 1.0, rng.random(300) < 0.9,
                   variants={"strength_1": rng.random(300) < rate})
-    teachers = tmp_path / "5.1" / "teachers_hasty"
-    teachers.mkdir(parents=True)
-    _rollouts_csv(teachers / "rollouts.csv", rng.random(300) < 0.72)
-    (teachers / "results.json").write_text("{}")
+    _fake_teachers(tmp_path, "hasty", rng.random(300) < 0.72)
     found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "hasty")}
     assert found["start_padding"].verdict == verdict, found["start_padding"]
     assert "padding=25" in found["start_padding"].ours and "teachers" in found["start_padding"].ours
