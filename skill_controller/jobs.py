@@ -34,7 +34,7 @@ def eval_job(cfg: DictConfig, out: Path) -> dict:
     checkpoint = Path(to_absolute_path(str(cfg.checkpoint))) if cfg.checkpoint else shipped_checkpoint(task.name)
     model = load_skill_model(checkpoint, str(cfg.device))
     cell = cell_from_dict(OmegaConf.to_container(cfg.cell), robot=cfg.robot)
-    ctl_cfg = controller_from_dict(OmegaConf.to_container(cfg.controller), seed=int(cfg.seed))
+    ctl_cfg = controller_from_dict(OmegaConf.to_container(cfg.controller, resolve=True), seed=int(cfg.seed))
     starts = heldout_starts(task, int(cfg.trials), int(cfg.seed))
     result = run_trials(model, task, starts, cell, ctl_cfg, time_limit=float(cfg.time_limit), batch=int(cfg.batch),
                         device=str(cfg.device), record_worlds=int(cfg.record_worlds), threads=int(cfg.threads),
@@ -94,7 +94,7 @@ def eval_job(cfg: DictConfig, out: Path) -> dict:
         "median_final_distance_mm": summary["median_final_distance_mm"],
         "success_vs_offset": offsets,
         "checkpoint": str(checkpoint),
-        "controller": OmegaConf.to_container(cfg.controller),
+        "controller": OmegaConf.to_container(cfg.controller, resolve=True),
         **files,
     }
     return results

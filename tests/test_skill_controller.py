@@ -3,6 +3,7 @@
 import hashlib
 import json
 import math
+from pathlib import Path
 from dataclasses import replace
 
 import numpy as np
@@ -231,7 +232,8 @@ def test_batched_trials_equal_one_by_one(toy, shipped):
     for i in range(3):
         one = run_trials(shipped, toy, starts[i:i + 1], cell, cfg, time_limit=0.6, batch=1, record_worlds=1, threads=1)
         np.testing.assert_allclose(one.trace["x"][:, 0], batched.trace["x"][:, i], atol=2e-6)
-        np.testing.assert_allclose(one.trace["f_h"][:, 0], batched.trace["f_h"][:, i], atol=1e-4)
+        # float32 LSTM (25 priming steps for the padded shipped skill) rounds differently at batch 1 and 3: ~1e-5
+        np.testing.assert_allclose(one.trace["f_h"][:, 0], batched.trace["f_h"][:, i], rtol=2e-5, atol=1e-4)
 
 
 def test_nan_sensor_reading_flags_that_world_only(toy, shipped):
@@ -285,7 +287,8 @@ def test_shipped_checkpoint_and_its_sidecar(task):
     assert hashlib.sha256(path.read_bytes()).hexdigest() == side["sha256"]
     assert side["task"] == task and side["model_config"] == model.config.to_dict()
     assert sum(p.numel() for p in model.parameters()) == side["parameters"]
-    assert {"record", "train", "export"} <= set(side["commands"]) and side["seed"] == 0
+    assert {"record", "train", "export"} <= set(side["commands"]) and isinstance(side["seed"], int)
+    assert f"seed={side['seed']}" in side["commands"]["train"] or side["seed"] == 0  # the seed it was trained with
     assert 0.8 <= side["evaluation"]["free_part"]["success_rate"] <= 1.0
     assert 0.8 <= side["evaluation"]["arm"]["success_rate"] <= 1.0
     assert side["evaluation"]["arm"]["trials"] >= 1000
@@ -293,3 +296,16 @@ def test_shipped_checkpoint_and_its_sidecar(task):
     payload = torch.load(path, map_location="cpu", weights_only=True)
     assert {"model_state", "model_config", "input_standardiser", "label_standardiser"} <= set(payload)
     assert not {"optimiser", "sampler_rng", "dropout_rng"} & set(payload)
+
+
+def test_default_intensity_is_the_shipped_skills_own():
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from skill_controller.config import controller_from_dict
+
+    with initialize_config_dir(str(Path(__file__).resolve().parents[1] / "configs"), version_base=None):
+        for task, expected in (("toy_brick", 1.0), ("satellite_cube_uncertain", 2.0), ("satellite_cube", 2.0)):
+            cfg = compose("eval_skill_controller", overrides=[f"task={task}"])
+            ctl = controller_from_dict(OmegaConf.to_container(cfg.controller, resolve=True))
+            assert ctl.intensity == (expected,) * 6, task

@@ -4,4 +4,5 @@ kwargs:
   clearance: 4.0e-3
   spacing: 0.02
 strategy_axis: [-1.0, 0.0, 0.0]
+skill_intensity: 2.0   # the shipped skill's wrench scale (skill controllers' default intensity; thesis recipe)
 aim_point: [-0.2, 0.0, 0.0]   # m in A: the point a person lines up (the tip)

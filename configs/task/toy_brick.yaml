@@ -5,3 +5,5 @@ kwargs:
   spacing: 0.0015
 strategy_axis: null
 aim_point: [-0.018, 0.0, -0.003]   # m in A: the point a person lines up (the tip)
+skill_intensity: 1.0   # the shipped skill's wrench scale (skill controllers' default intensity): trained with
+                       # start padding and wrench noise it needs none (docs/imitation_fidelity.md, section 6)
