@@ -157,8 +157,8 @@ class SkillPolicy:
             return self._state
         prime = due & self._fresh
         # one device sync per tick, and only until every world has taken its first prediction
-        self._maybe_fresh = bool(self._fresh.any())
         if not bool(prime.any()):
+            self._maybe_fresh = bool(self._fresh.any())
             return self._state
         rest = torch.zeros_like(rows)
         rest[:, :7] = rows[:, :7]

@@ -85,20 +85,12 @@ class SubsequenceSampler:
         self._rng.bit_generator.state = state
 
 
-def rest_rows(x: np.ndarray, count: int) -> np.ndarray:
-    """``count`` rows ``(count, 19)`` of a part at rest at pose ``x (7,)``: zero twist, zero wrench."""
-    rows = np.zeros((count, ROW_WIDTH), dtype=np.float64)
-    rows[:, :7] = x
-    return rows
-
-
 def pad_starts(rows: np.ndarray, lengths: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Concatenated demos ``rows (ΣT, 19)``, ``lengths (D,)`` with ``count`` rest rows at each demo's first
-    pose put before it (:func:`rest_rows`): ``(rows (ΣT + D·count, 19), lengths + count)``."""
+    """Concatenated demos ``rows (ΣT, 19)``, ``lengths (D,)`` with ``count`` rest rows before each demo (its
+    first pose, zero twist, zero wrench): ``(rows (ΣT + D·count, 19), lengths + count)``."""
     if count == 0:
         return rows, lengths
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    parts = []
-    for s, n in zip(starts, lengths):
-        parts += [rest_rows(rows[s, :7], count).astype(rows.dtype), rows[s : s + n]]
-    return np.concatenate(parts, axis=0), lengths + count
+    at = np.repeat(np.concatenate([[0], np.cumsum(lengths)[:-1]]), count)  # each demo's first row, count times
+    rest = np.zeros((len(at), ROW_WIDTH), dtype=rows.dtype)
+    rest[:, :7] = rows[at, :7]
+    return np.insert(rows, at, rest, axis=0), lengths + count

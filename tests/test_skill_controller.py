@@ -3,8 +3,8 @@
 import hashlib
 import json
 import math
-from pathlib import Path
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest

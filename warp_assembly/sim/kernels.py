@@ -9,6 +9,8 @@ the state import/export live in ``model.py`` (shared with ``differentiable.py``)
 
 from __future__ import annotations
 
+import re
+
 import warp as wp
 
 from warp_assembly.geometry.sdf import (
@@ -40,19 +42,9 @@ def cpu_flags_with_inlining(base: str | None) -> str:
     The frame kernel is one deep call tree (SDF primitives inside CSG loops inside the sample loops) that the
     default thresholds (9000 / 3000) leave partly out of line: 50000 / 20000 measured about 10 % faster on the
     peg-in-hole benchmark, with trajectories bit for bit the same (``docs/simulator.md``)."""
-    tokens = (base if base is not None else "-march=native").split()
-    kept, skip = [], False
-    for i, t in enumerate(tokens):
-        if skip:
-            skip = False
-            continue
-        if t == "-mllvm" and i + 1 < len(tokens) and "inline" in tokens[i + 1]:
-            skip = True
-            continue
-        if "inline-threshold" in t or "inline-cold-callsite-threshold" in t:
-            continue
-        kept.append(t)
-    return " ".join(kept + ["-mllvm=-inline-threshold=50000", "-mllvm=-inline-cold-callsite-threshold=20000"])
+    # both spellings of an LLVM option: "-mllvm=-opt=N" and "-mllvm -opt=N"
+    kept = re.sub(r"-mllvm[= ]-inline-(cold-callsite-)?threshold=\d+", "", base if base is not None else "-march=native")
+    return " ".join(kept.split() + ["-mllvm=-inline-threshold=50000", "-mllvm=-inline-cold-callsite-threshold=20000"])
 
 
 # the fused kernel is never differentiated (see differentiable.py); skipping adjoints keeps it lean
