@@ -249,23 +249,70 @@ class Part:
         return out.numpy().astype(np.float64)
 
 
+def _sharp_edge_chains(vertices: np.ndarray, edges: np.ndarray, turn_deg: float) -> list[np.ndarray]:
+    """The (E, 2) vertex-index ``edges`` joined into polylines (arrays of vertex indices), in the order of their
+    first edge in ``edges``. A chain ends where other than two edges meet or the direction turns by more than
+    ``turn_deg`` (a corner); a loop without such a vertex (a faceted circle) is one closed chain, its first
+    vertex repeated at the end."""
+    neighbours: dict[int, list[tuple[int, int]]] = {}
+    for k, (a, b) in enumerate(edges.tolist()):
+        neighbours.setdefault(a, []).append((b, k))
+        neighbours.setdefault(b, []).append((a, k))
+    cos_turn = np.cos(np.radians(turn_deg))
+
+    def is_end(v: int) -> bool:
+        if len(neighbours[v]) != 2:
+            return True
+        (a, _), (b, _) = neighbours[v]
+        d1, d2 = vertices[v] - vertices[a], vertices[b] - vertices[v]
+        return float(np.dot(d1, d2)) < cos_turn * float(np.linalg.norm(d1) * np.linalg.norm(d2))
+
+    used = np.zeros(len(edges), dtype=bool)
+
+    def walk(v: int, k: int) -> tuple[int, np.ndarray]:
+        chain, first = [v], k
+        while True:
+            used[k] = True
+            v = next(u for u, kk in neighbours[v] if kk == k)
+            chain.append(v)
+            free = [kk for _, kk in neighbours[v] if not used[kk]]
+            if is_end(v) or not free:  # a single edge keeps its stored direction
+                return first, np.asarray(chain if len(chain) > 2 else edges[first])
+            k = free[0]
+            first = min(first, k)
+
+    chains = [walk(v, k) for v in neighbours if is_end(v) for _, k in neighbours[v] if not used[k]]
+    chains += [walk(int(edges[k, 0]), k) for k in range(len(edges)) if not used[k]]  # the closed loops
+    return [chain for _, chain in sorted(chains, key=lambda c: c[0])]
+
+
 def _sample_sharp_edges(mesh: trimesh.Trimesh, spacing: float, angle_deg: float = 30.0) -> np.ndarray:
-    """(E, 3) points every ``spacing`` (m) along the mesh's convex edges sharper than ``angle_deg``."""
+    """(E, 3) points every ``spacing`` (m) of arc length along the mesh's convex edges sharper than ``angle_deg``.
+
+    Edges are followed as polylines (corners sharper than ``angle_deg`` end them), so a faceted circle whose
+    facets are shorter than ``spacing`` carries one sample per ``spacing``, not one per facet: the contact
+    stiffness per metre of rim (``k_p`` per sample) is then the spacing's, whatever the mesh's resolution."""
     # only convex edges: a concave (inside) edge can never poke into the other part, whose own convex
     # features and faces already sample that contact
     sharp = (mesh.face_adjacency_angles > np.radians(angle_deg)) & mesh.face_adjacency_convex
     edges = mesh.face_adjacency_edges[sharp]
     if len(edges) == 0:
         return np.zeros((0, 3))
-    a = mesh.vertices[edges[:, 0]]
-    b = mesh.vertices[edges[:, 1]]
     out = []
-    for pa, pb in zip(a, b):
-        n = max(int(np.ceil(np.linalg.norm(pb - pa) / spacing)), 1)
-        t = (np.arange(n) + 0.5) / n
-        out.append(pa + t[:, None] * (pb - pa))
+    for chain in _sharp_edge_chains(mesh.vertices, edges, angle_deg):
+        poly = mesh.vertices[chain]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+        n = max(int(np.ceil(arc[-1] / spacing)), 1)
+        t = (np.arange(n) + 0.5) / n  # midpoints of n equal pieces: never on a corner
+        if len(poly) == 2:  # a straight edge: its points exactly as a per-segment sampler would place them
+            out.append(poly[0] + t[:, None] * (poly[1] - poly[0]))
+            continue
+        at = t * arc[-1]
+        seg = np.clip(np.searchsorted(arc, at, side="right") - 1, 0, len(poly) - 2)
+        u = (at - arc[seg]) / np.maximum(arc[seg + 1] - arc[seg], 1e-300)
+        out.append(poly[seg] + u[:, None] * (poly[seg + 1] - poly[seg]))
     pts = np.concatenate(out)
-    # merge near-duplicates (edges shared by coplanar triangle splits)
+    # merge near-duplicates (overlapping edges of coplanar triangle splits)
     key = np.round(pts / (0.25 * spacing)).astype(np.int64)
     _, idx = np.unique(key, axis=0, return_index=True)
     return pts[np.sort(idx)]
