@@ -5,7 +5,7 @@ import pytest
 import trimesh
 import warp as wp
 
-from warp_assembly.geometry.parts import Part, Primitive, cluster_points
+from warp_assembly.geometry.parts import Part, Primitive, _sample_sharp_edges, cluster_points
 from warp_assembly.geometry.sdf import (
     SdfShape,
     sdf_box,
@@ -198,3 +198,32 @@ def test_clusters_partition_and_bound_their_points():
     for c in range(len(cl.center)):
         block = cl.points[cl.start[c]:cl.start[c + 1]]
         assert np.linalg.norm(block - cl.center[c], axis=1).max() <= cl.radius[c] + 1e-12
+
+
+@pytest.mark.parametrize("sections", [96, 24])
+def test_round_rims_are_sampled_by_arc_length_not_per_facet(sections):
+    """A cylinder's two rims carry one sample per ``spacing`` of arc, evenly, whatever the facet length: the
+    96-section rim's facets (0.26 mm) are shorter than the spacing, the 24-section one's (1.05 mm) longer."""
+    radius, spacing = 0.004, 5e-4
+    mesh = trimesh.creation.cylinder(radius=radius, height=0.02, sections=sections)
+    pts = _sample_sharp_edges(mesh, spacing)
+    perimeter = 2 * sections * radius * np.sin(np.pi / sections)
+    n = int(np.ceil(perimeter / spacing))
+    assert len(pts) == 2 * n
+    for z in (-0.01, 0.01):
+        rim = pts[np.isclose(pts[:, 2], z)]
+        assert len(rim) == n
+        ang = np.sort(np.arctan2(rim[:, 1], rim[:, 0]))
+        gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi])) * radius
+        assert np.allclose(gaps, perimeter / n, rtol=0.05)  # even along the arc (chords bend at the facets)
+
+
+def test_straight_edges_keep_their_corners_apart():
+    """A box: every edge is its own chain (corners of 90 deg end them): ceil(L / spacing) midpoints per edge,
+    none on a corner."""
+    mesh = trimesh.creation.box(extents=(0.01, 0.004, 0.0025))
+    spacing = 0.001
+    pts = _sample_sharp_edges(mesh, spacing)
+    assert len(pts) == 4 * (10 + 4 + 3)
+    corners = np.abs(np.abs(pts) - np.array([0.005, 0.002, 0.00125])).max(axis=1)
+    assert corners.min() > 0.4 * spacing
