@@ -41,7 +41,8 @@ sizes:
              wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25]}
     studies: full
     experiments: full
-    controller: {trials: 200, batch: 200, time_limit: 20.0}
+    # s per controller: the satellite's teachers take 13-32 s (median 20 s), so a 20 s limit would measure its pace
+    controller: {trials: 200, batch: 200, time_limit: {toy_brick: 20.0, satellite: 60.0}}
   full:
     description: "the issue's full size: 1000 demonstrations per operator family, 20 000 iterations (patience 8), 3 training seeds, 500 mixed starts plus 30 from the fixed start, 1000 controller trials."
     demos: {default: 1000, hasty: 1000}

@@ -150,8 +150,19 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         job_out = out / "5.3" / name
         jobs.append(Job(f"controller_{name}", "5.3", figure, (
             "scripts/eval_skill_controller.py", f"task={task}", f"trials={ctl['trials']}", f"batch={ctl['batch']}",
-            f"time_limit={ctl['time_limit']}", f"threads={threads}", *common, f"hydra.run.dir={job_out}"), job_out))
+            f"time_limit={_controller_time_limit(ctl['time_limit'], name)}", f"threads={threads}", *common,
+            f"hydra.run.dir={job_out}"), job_out))
     return jobs
+
+
+def _controller_time_limit(limits, name: str) -> float:
+    """s: the controller trials' time limit, one for all (a number) or per controller (``{toy_brick: 20, ...}``)."""
+    if not isinstance(limits, Mapping):
+        return float(limits)
+    if name not in limits:
+        raise ValueError(f"controller.time_limit names no limit for the {name!r} controller; give one of each of "
+                         f"{sorted(CONTROLLERS)} or a single number")
+    return float(limits[name])
 
 
 def gather_command(job: Job, limit_s: float) -> list[str]:

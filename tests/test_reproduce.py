@@ -145,6 +145,23 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert sweep.done  # a relaunch skips it
 
 
+def test_controller_time_limits_one_for_all_or_per_controller(tmp_path):
+    import yaml
+
+    sizes = yaml.safe_load((ROOT / "configs" / "reproduce.yaml").read_text())["sizes"]
+
+    def limits(size):
+        return {j.name: next(a for a in j.argv if a.startswith("time_limit=")) for j in make_plan(size, tmp_path)
+                if j.name.startswith("controller_")}
+
+    assert limits(sizes["reduced"]) == {"controller_toy_brick": "time_limit=20.0",
+                                        "controller_satellite": "time_limit=60.0"}
+    assert set(limits(sizes["full"]).values()) == {"time_limit=60.0"}
+    with pytest.raises(ValueError, match="no limit for the 'satellite' controller"):
+        make_plan({**sizes["reduced"], "controller": {"trials": 2, "batch": 2, "time_limit": {"toy_brick": 20.0}}},
+                  tmp_path)
+
+
 def _reproduce(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     return subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), *args], cwd=ROOT, env=env,
