@@ -305,7 +305,7 @@ def test_default_intensity_is_the_shipped_skills_own():
     from skill_controller.config import controller_from_dict
 
     with initialize_config_dir(str(Path(__file__).resolve().parents[1] / "configs"), version_base=None):
-        for task, expected in (("toy_brick", 1.0), ("satellite_cube_uncertain", 2.0), ("satellite_cube", 2.0)):
+        for task, expected in (("toy_brick", 1.0), ("satellite_cube_uncertain", 1.0), ("satellite_cube", 1.0)):
             cfg = compose("eval_skill_controller", overrides=[f"task={task}"])
             ctl = controller_from_dict(OmegaConf.to_container(cfg.controller, resolve=True))
             assert ctl.intensity == (expected,) * 6, task

@@ -14,5 +14,6 @@ kwargs:
     tilt_max: 0.17453292519943295   # 10 deg
     yaw_max: 0.17453292519943295    # 10 deg
 strategy_axis: [-1.0, 0.0, 0.0]
-skill_intensity: 2.0   # the shipped skill's wrench scale (skill controllers' default intensity; thesis recipe)
+skill_intensity: 1.0   # the shipped skill's wrench scale (skill controllers' default intensity): trained with
+                       # start padding and wrench noise it needs none (docs/skill_controller.md, satellite)
 aim_point: [-0.2, 0.0, 0.0]   # m in A: the point a person lines up (the tip)
