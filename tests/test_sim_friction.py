@@ -80,7 +80,7 @@ def pose(pos, rotvec=(0.0, 0.0, 0.0)):
 def test_jammed_peg_holds_still_under_a_constant_push(shape, device):
     """The issue's criterion: a tilted peg jammed by 20 N drifts < 1 um over 10 s (the former stiff
     damper let it creep 7.5 um). The jam settles first: the round peg slips once by 3 um between 2 and 4 s
-    as its rim contacts re-stick, then holds to 0.01 um."""
+    as its rim contacts re-stick, then holds (1e-3 um over the 10 s)."""
     task = make_task("peg_in_hole", shape=shape, size=None, peg_width=0.008, clearance=1e-4)
     start = pose((0.0012, 0.0, task.info["entry_z"] + 0.0003), (0.0, math.radians(5.0), 0.0))
     sim = AssemblySim(task, 1, device=device)
