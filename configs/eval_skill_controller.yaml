@@ -22,8 +22,8 @@ record_worlds: 16      # traced trials: plots and the .rrd
 controller:
   skill_rate_hz: null  # null: the rate the skill was trained at (100 Hz / stride); thesis: toy 5, satellite 8
   intensity: ${oc.select:task.skill_intensity,1.0}  # section 5.3.3 scaling of the skill's wrench (scalar or 6
-                       # values); default: the shipped skill's own (configs/task/<task>.yaml: toy brick 1.0,
-                       # satellite 2.0), else 1.0
+                       # values); default: the shipped skill's own (configs/task/<task>.yaml: 1.0 for the toy
+                       # brick and the satellite since both are trained with start padding), else 1.0
   time_scale: 1.0      # section 5.3.3: >= 1 slows the strategy down (ticks and free-space speed)
   response_time: 0.005 # s, FDCC's virtual-dynamics time constant
   gamma: 100.0
