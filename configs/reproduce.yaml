@@ -27,11 +27,11 @@ sizes:
     experiments: smoke
     controller: {trials: 2, batch: 2, time_limit: 0.2}
   reduced:
-    description: "one training seed, 300 demonstrations per operator family (default, hasty), 5000 iterations, 200 mixed starts: trends, not the thesis' numbers."
+    description: "three training seeds (0, 2, 3), 300 demonstrations per operator family (default, hasty), 5000 iterations, 200 mixed starts per seed: trends, not the thesis' numbers."
     demos: {default: 300, hasty: 300}
     record: {num_worlds: 300, num_operators: 12, max_duration_s: 60}
     sweep_families: [default, hasty]
-    seeds: [0]
+    seeds: [0, 2, 3]               # seed 1 screened the strength and datasets (docs/skill_studies.md): never reported
     train: {iterations: 5000}
     skill: {}
     eval: {rollouts: 200, batch: 200, time_limits: [12.0, 20.0], record_worlds: 0,

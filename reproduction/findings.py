@@ -82,7 +82,7 @@ def _successes(rows: list[dict]) -> dict[str, np.ndarray]:
 def load_sweep(sweep_dir: Path, key: str) -> list[SweepJob]:
     """Every finished job of a sweep folder, with the value of the swept ``key`` and its seed."""
     jobs = []
-    for res in sorted(sweep_dir.glob("*/results.json")):
+    for res in sorted(sweep_dir.rglob("results.json")):  # seed_<s>/<value>/ (plan.SeededMultirun)
         d = res.parent
         results = json.loads(res.read_text())
         if results.get("train") is None or not (d / "rollouts.csv").is_file():
@@ -279,12 +279,15 @@ def _reaches(rate: Rate, target: Rate) -> bool:
 
 
 def teachers_rates(root: Path, family: str) -> dict[str, Rate] | None:
-    """The demonstrators' success per time limit on the sweeps' starts (the ``teachers_<family>`` job)."""
-    d = root / "5.1" / f"teachers_{family}"
-    if not (d / "rollouts.csv").is_file():
+    """The demonstrators' success per time limit on the sweeps' starts (the ``teachers_<family>`` job).
+
+    One folder per training seed's starts (``seed_<s>``); the interval is bootstrapped over them as over seeds.
+    """
+    runs = [_successes(_read_csv(csv_path)) for csv_path in sorted((root / "5.1" / f"teachers_{family}").glob(
+        "seed_*/rollouts.csv"))]
+    if not runs:
         return None
-    success = _successes(_read_csv(d / "rollouts.csv"))
-    return {lim: bootstrap_rate([s]) for lim, s in success.items()}
+    return {lim: bootstrap_rate([run[lim] for run in runs]) for lim in runs[0]}
 
 
 def check_fidelity(root: Path, family: str) -> Finding:

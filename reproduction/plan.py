@@ -48,7 +48,7 @@ class Job:
     figure: str
     argv: tuple[str, ...]
     out: Path
-    marker: str = "results.json"
+    marker: str | None = "results.json"
 
     @property
     def done(self) -> bool:
@@ -57,6 +57,34 @@ class Job:
     def command(self) -> list[str]:
         """The command line, run from the repository root."""
         return [sys.executable, *self.argv]
+
+
+@dataclass(frozen=True)
+class SeededMultirun(Job):
+    """A Hydra multirun over training ``seeds`` whose jobs land in ``out/seed_<s>/<leaf>``, one per value.
+
+    Each job's folder is named by its seed and swept value (``leaves``), never by the launch order, so adding
+    seeds to a size keeps every finished job where it is; :meth:`command` sweeps only the seeds with a job
+    left to run. Done when every job's ``results.json`` exists, and ``out/marker`` (the gathered sweep) if set.
+    """
+
+    seeds: tuple[int, ...] = ()
+    leaves: tuple[str, ...] = ("",)
+
+    def job_dir(self, seed: int, leaf: str) -> Path:
+        return self.out / f"seed_{seed}" / leaf
+
+    def pending_seeds(self) -> list[int]:
+        return [s for s in self.seeds if not all((self.job_dir(s, leaf) / "results.json").is_file()
+                                                 for leaf in self.leaves)]
+
+    @property
+    def done(self) -> bool:
+        return not self.pending_seeds() and (self.marker is None or (self.out / self.marker).is_file())
+
+    def command(self) -> list[str]:
+        """The multirun over the pending seeds (all of them when none is)."""
+        return [*super().command(), f"seed={_sweep_values(self.pending_seeds() or self.seeds)}"]
 
 
 def _overrides(prefix: str, values: Mapping) -> list[str]:
@@ -120,22 +148,24 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
     launch = [f"hydra/launcher={launcher}"]
     if launcher == "joblib":
         launch.append(f"hydra.launcher.n_jobs={n_jobs}")
+    seeds = tuple(int(x) for x in size["seeds"])
     for family in size["sweep_families"]:
         for name, values in size["sweeps"].items():
             key, figure = SWEEPS[name]
             sweep_dir = out / "5.1" / f"sweep_{name}_{family}"
-            jobs.append(Job(f"sweep_{name}_{family}", "5.1", figure, (
+            # a config group's choice, or the key's value: the job folder says what the job trained
+            value = "${hydra:runtime.choices.skill}" if key == "skill" else "${" + key + "}"
+            jobs.append(SeededMultirun(f"sweep_{name}_{family}", "5.1", figure, (
                 "scripts/eval_skill.py", "--multirun", "--config-name", f"sweep/{name}", f"dataset={dataset_path(out, family)}",
-                f"{key}={_sweep_values(values)}", f"seed={_sweep_values(size['seeds'])}", f"threads={threads}",
-                *sizing, *launch, f"hydra.sweep.dir={sweep_dir}",
-                # job folders by number: the size overrides would make override_dirname too long a name
-                "hydra.sweep.subdir=${hydra.job.num}"), sweep_dir, marker="sweep.csv"))
-        # the imitation-fidelity baseline: the demonstrators themselves on the sweeps' starts
+                f"{key}={_sweep_values(values)}", f"threads={threads}", *sizing, *launch, f"hydra.sweep.dir={sweep_dir}",
+                "hydra.sweep.subdir=seed_${seed}/" + f"{name}_{value}"), sweep_dir, marker="sweep.csv",
+                seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values)))
+        # the imitation-fidelity baseline: the demonstrators themselves on each training seed's starts
         job_out = out / "5.1" / f"teachers_{family}"
-        jobs.append(Job(f"teachers_{family}", "5.1", "ours (fidelity)", (
-            "scripts/eval_skill.py", "policy=teachers", f"operator={family}", f"threads={threads}",
+        jobs.append(SeededMultirun(f"teachers_{family}", "5.1", "ours (fidelity)", (
+            "scripts/eval_skill.py", "--multirun", "policy=teachers", f"operator={family}", f"threads={threads}",
             *_overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"}), *common,
-            f"hydra.run.dir={job_out}"), job_out))
+            f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"), job_out, marker=None, seeds=seeds))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""
     for name, figure in STUDIES.items():
         job_out = out / "5.2" / name

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reproduction.findings import check_sweeps
+from reproduction.findings import check_sweeps, teachers_rates
 from reproduction.plan import make_plan
 from reproduction.stats import bootstrap_rate
 
@@ -47,7 +47,7 @@ def _rollouts_csv(path: Path, success: np.ndarray, limits=("12s", "20s")) -> Non
 
 def _fake_job(root: Path, num: int, overrides: dict, loss: float, success: np.ndarray, limits=("12s", "20s"),
               variants: dict | None = None):
-    d = root / str(num)
+    d = root / f"seed_{overrides.get('seed', 0)}" / str(num)
     (d / ".hydra").mkdir(parents=True)
     (d / ".hydra" / "overrides.yaml").write_text("".join(f"- {k}={v}\n" for k, v in overrides.items()))
     (d / "curve.csv").write_text("iteration,train_loss,eval_loss,eval_mse,wall_s\n0,1,1,1,0\n10,1,%g,1,1\n" % loss)
@@ -90,7 +90,7 @@ def test_quality_and_features_verdicts(tmp_path):
 
 def _fake_teachers(root: Path, family: str, success: np.ndarray) -> None:
     """A finished ``teachers_<family>`` job whose demonstrators succeed where ``success`` is True."""
-    d = root / "5.1" / f"teachers_{family}"
+    d = root / "5.1" / f"teachers_{family}" / "seed_0"
     d.mkdir(parents=True)
     _rollouts_csv(d / "rollouts.csv", success)
     (d / "results.json").write_text("{}")
@@ -138,11 +138,31 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
                    "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "teachers_default"):
         assert needed in names
     sweep = next(j for j in jobs if j.name == "sweep_memory_default")
-    assert "seed=0,2,3" in sweep.argv and "train.memory=1,5,10,25,50,100,500" in sweep.argv
+    assert "train.memory=1,5,10,25,50,100,500" in sweep.argv and "seed=0,2,3" in sweep.command()
     assert not sweep.done
     sweep.out.mkdir(parents=True)
     (sweep.out / "sweep.csv").write_text("job\n")
+    assert not sweep.done  # gathered, but no job has run
+    for memory in (1, 5, 10, 25, 50, 100, 500):  # seed 0 finished, seeds 2 and 3 not yet: only they run
+        (sweep.job_dir(0, f"memory_{memory}")).mkdir(parents=True)
+        (sweep.job_dir(0, f"memory_{memory}") / "results.json").write_text("{}")
+    assert not sweep.done and "seed=2,3" in sweep.command()
+    for seed in (2, 3):
+        for memory in (1, 5, 10, 25, 50, 100, 500):
+            sweep.job_dir(seed, f"memory_{memory}").mkdir(parents=True)
+            (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text("{}")
     assert sweep.done  # a relaunch skips it
+
+
+def test_teachers_are_pooled_over_the_seeds_starts(tmp_path):
+    """The demonstrators run on every training seed's starts; their interval spans the seeds' spread."""
+    for seed, rate in ((0, 0.2), (2, 0.8)):
+        d = tmp_path / "5.1" / "teachers_default" / f"seed_{seed}"
+        d.mkdir(parents=True)
+        _rollouts_csv(d / "rollouts.csv", np.arange(200) < 200 * rate)
+    rates = teachers_rates(tmp_path, "default")
+    assert rates["20s"].value == pytest.approx(0.5) and rates["20s"].seeds == 2
+    assert rates["20s"].low < 0.3 and rates["20s"].high > 0.7
 
 
 def test_controller_time_limits_one_for_all_or_per_controller(tmp_path):
@@ -193,6 +213,7 @@ def test_sweep_runs_on_the_submitit_local_launcher(tmp_path):
     proc = _reproduce([f"hydra.run.dir={out}", "progress=false", "launcher=submitit_local", "only=[demos_default,sweep_k_default]"],
                       tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    jobs = sorted(p.parent.name for p in (out / "5.1" / "sweep_k_default").glob("*/results.json"))
-    assert jobs == ["0", "1"]
+    jobs = sorted(str(p.parent.relative_to(out / "5.1" / "sweep_k_default"))
+                  for p in (out / "5.1" / "sweep_k_default").rglob("results.json"))
+    assert jobs == ["seed_0/k_1", "seed_0/k_4"]
     assert list((out / "5.1" / "sweep_k_default").rglob("*submitit*")) or list((out / "5.1" / "sweep_k_default").rglob("*.pkl"))
