@@ -75,13 +75,15 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
             rel = Path(os.path.relpath(figures_dir / name, path.parent))
             lines.append(f"**{f.figure}** ({f.key}): ![{f.key}]({rel.as_posix()})")
             lines.append("")
-    lines += ["## Jobs", "", "| job | section | status now | wall [s] when it ran | ran at commit |",
+    lines += ["## Jobs", "", "| job | section | status now | wall [s] of its runs | ran at commit |",
               "|---|---|---|---|---|"]
     for o in outcomes:
         rec = o.record
         wall = rec.get("wall_s", o.wall_s if o.status == "ran" else None)
+        runs = rec.get("runs") or [rec]
+        commits = ", ".join(dict.fromkeys(r.get("commit", "—") for r in runs))
         lines.append(f"| {o.job.name} | {o.job.section} | {o.status} | {'—' if wall is None else f'{wall:.0f}'} | "
-                     f"{rec.get('commit', '—')} |")
+                     f"{commits} |")
     if wall_s is not None:
         lines += ["", f"This run took {wall_s:.0f} s of wall time (jobs already done are not counted again)."]
     atomic_write_text(path, "\n".join(lines) + "\n")

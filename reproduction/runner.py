@@ -31,9 +31,18 @@ class Outcome:
 
     @property
     def record(self) -> dict:
-        """``{"commit", "wall_s"}`` of the run that finished the job (empty if it predates the record)."""
+        """``{"commit", "wall_s", "runs"}``: the last commit that ran the job, the wall time of all its runs and
+        each run's ``{"commit", "wall_s"}`` (a seed added to a sweep is a second run); empty if none recorded."""
         path = self.job.out / RECORD_FILE
         return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def _record_run(path: Path, commit: str, wall_s: float) -> None:
+    """Add one finished run to the job's record, keeping the runs before it (a sweep that gained seeds)."""
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    runs = old.get("runs") or ([{"commit": old["commit"], "wall_s": old["wall_s"]}] if old else [])
+    runs.append({"commit": commit, "wall_s": round(wall_s, 1)})
+    write_json(path, {"commit": commit, "wall_s": round(sum(r["wall_s"] for r in runs), 1), "runs": runs})
 
 
 def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = True) -> list[Outcome]:
@@ -68,6 +77,6 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
                     ok = False
                     break
         if ok and job.done:
-            write_json(job.out / RECORD_FILE, {"commit": version, "wall_s": round(time.perf_counter() - t0, 1)})
+            _record_run(job.out / RECORD_FILE, version, time.perf_counter() - t0)
         outcomes.append(Outcome(job, "ran" if ok and job.done else "failed", time.perf_counter() - t0, log))
     return outcomes

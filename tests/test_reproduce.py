@@ -217,3 +217,16 @@ def test_sweep_runs_on_the_submitit_local_launcher(tmp_path):
                   for p in (out / "5.1" / "sweep_k_default").rglob("results.json"))
     assert jobs == ["seed_0/k_1", "seed_0/k_4"]
     assert list((out / "5.1" / "sweep_k_default").rglob("*submitit*")) or list((out / "5.1" / "sweep_k_default").rglob("*.pkl"))
+
+
+def test_a_jobs_record_keeps_every_run(tmp_path):
+    """A sweep that gains seeds runs twice: the report's wall time is both runs', with both commits."""
+    from reproduction.plan import Job
+    from reproduction.runner import RECORD_FILE, Outcome, _record_run
+
+    job = Job("sweep_k_default", "5.1", "Fig. 5.4", ("x",), tmp_path)
+    (tmp_path / RECORD_FILE).write_text(json.dumps({"commit": "aaa", "wall_s": 100.0}))  # before "runs" existed
+    _record_run(tmp_path / RECORD_FILE, "bbb", 50.04)
+    record = Outcome(job, "ran", 50.0, tmp_path / "log").record
+    assert record["wall_s"] == 150.0 and record["commit"] == "bbb"
+    assert record["runs"] == [{"commit": "aaa", "wall_s": 100.0}, {"commit": "bbb", "wall_s": 50.0}]
