@@ -9,6 +9,8 @@ overlay_demo: 0        # index of the demonstration drawn over the band plot
 same_start: 5          # demonstrations shown over time (Fig. 3.12)
 max_traces: 100        # demonstrations drawn in the xyz traces (Fig. 3.8a)
 trend_window: 25       # running mean of duration over order of creation (Fig. 5.2)
+modes_queries: 400     # situations tested for two separated f_h modes among neighbouring demos (0: skip)
+modes_neighbours: 40   # other demonstrations per situation (warp_assembly/demos/modes.py)
 
 hydra:
   run:

@@ -3,7 +3,8 @@
     python scripts/analyze_dataset.py data/demos.hdf5 [mask=train] [max_distance=0.04]
 
 Writes into the Hydra run folder: xyz_traces.png, f_h_band.png, f_h_variance.png, histograms.png,
-features_over_time.png, durations.png, durations_by_order.png and results.json
+features_over_time.png, durations.png, durations_by_order.png, force_modes.png (from how many situations
+neighbouring demonstrations push in two separated ways) and results.json
 (:func:`warp_assembly.demos.plots.dataset_report`).
 """
 
@@ -30,7 +31,8 @@ def main(cfg: DictConfig) -> None:
     results = dataset_report(ds, out, max_distance=cfg.max_distance, band_bins=cfg.band_bins,
                              variance_bins=cfg.variance_bins, value_bins=cfg.value_bins,
                              overlay_demo=cfg.overlay_demo, same_start=cfg.same_start, max_traces=cfg.max_traces,
-                             trend_window=cfg.trend_window)
+                             trend_window=cfg.trend_window, modes_queries=cfg.modes_queries,
+                             modes_neighbours=cfg.modes_neighbours)
     results.update({"dataset": os.fspath(path), "mask": cfg.mask, "dataset_size_mb": path.stat().st_size / 2**20})
     write_json(out / "results.json", results)
     print(json.dumps({k: results[k] for k in ("demos", "duration_quartiles_s", "dataset_size_mb")}))

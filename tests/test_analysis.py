@@ -14,7 +14,7 @@ from warp_assembly.demos.dataset import Demo, load_demos, make_env_args, write_d
 ROOT = Path(__file__).resolve().parents[1]
 ENV = make_env_args("toy_brick", {"dt": 0.01})
 FIGURES = ["xyz_traces.png", "f_h_band.png", "f_h_variance.png", "histograms.png", "features_over_time.png",
-           "durations.png", "durations_by_order.png"]  # fmt: skip
+           "durations.png", "durations_by_order.png", "force_modes.png"]  # fmt: skip
 
 
 def synthetic_demo(i: int, rng, start=None) -> Demo:
@@ -121,7 +121,8 @@ def test_summary_and_start_groups(dataset_path):
 def test_script_writes_every_figure_and_the_summary(dataset_path, tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts/analyze_dataset.py"), str(dataset_path), f"hydra.run.dir={out}", "same_start=4"],
+        [sys.executable, str(ROOT / "scripts/analyze_dataset.py"), str(dataset_path), f"hydra.run.dir={out}", "same_start=4",
+         "modes_queries=20", "modes_neighbours=8"],
         capture_output=True, text=True, timeout=240, cwd=tmp_path,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -132,6 +133,7 @@ def test_script_writes_every_figure_and_the_summary(dataset_path, tmp_path):
     assert res["same_start_exact"] is True and res["same_start_demos"] == ["demo_0", "demo_14", "demo_15", "demo_16"]
     assert res["dataset_size_mb"] == pytest.approx(dataset_path.stat().st_size / 2**20)
     assert 0 < res["frames_within_max_distance"] <= res["frames"]
+    assert res["force_modes"]["queries"] == 20 and 0.0 <= res["force_modes"]["bimodal_fraction"] <= 1.0
 
 
 def test_creation_order_uses_trial_index_over_write_order(tmp_path):

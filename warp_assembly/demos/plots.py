@@ -1,7 +1,8 @@
 """Figures of a demonstration dataset (thesis Fig. 3.8a, 3.9-3.12, 5.1, 5.2) and the report that draws them all.
 
 :func:`dataset_report` is what ``scripts/analyze_dataset.py`` runs: it bins the frames
-(:mod:`warp_assembly.demos.analysis`), draws the seven figures into a folder and returns the summary.
+(:mod:`warp_assembly.demos.analysis`), tests the ambiguity of ``f_h`` (:mod:`warp_assembly.demos.modes`),
+draws the eight figures into a folder and returns the summary.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from assembly_common.plotting import pyplot, save_figure
 from warp_assembly.demos import analysis
 from warp_assembly.demos.analysis import BinnedStats, Frames
 from warp_assembly.demos.dataset import DemoDataset
+from warp_assembly.demos.modes import ForceModes, force_modes
 
 MM = 1e3
 F_NAMES = ["f_x [N]", "f_y [N]", "f_z [N]", "t_x [N m]", "t_y [N m]", "t_z [N m]"]
@@ -137,15 +139,37 @@ def plot_by_order(ds: DemoDataset, window: int, path: Path) -> None:
     save_figure(fig, path, dpi=120, tight=False)
 
 
+def plot_force_modes(modes: ForceModes, path: Path) -> None:
+    """Share of situations whose neighbouring demonstrations push in two separated ways, by distance to goal."""
+    edges = modes.by_distance["edges_mm"]
+    labels = [f"{a:g}-{b:g} mm" if b < 1e6 else f"> {a:g} mm" for a, b in zip(edges[:-1], edges[1:])]
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.bar(labels, [100 * v for v in modes.by_distance["bimodal_fraction"]], color="tab:blue", label="demonstrations")
+    ax.axhline(100 * modes.bimodal_fraction, color="tab:blue", ls="--", lw=1, label="all situations")
+    ax.axhline(100 * modes.null_fraction, color="k", ls=":", label="Gaussian surrogate (false positives)")
+    for i, n in enumerate(modes.by_distance["queries"]):
+        ax.annotate(f"n={n}", (i, 0), xytext=(0, 3), textcoords="offset points", ha="center", fontsize=8, color="w")
+    ax.set_ylabel("two separated f_h modes [%]")
+    ax.set_xlabel("query's distance to the goal")
+    ax.set_title(f"{modes.neighbours} nearest other demonstrations per situation")
+    ax.legend(fontsize=8)
+    save_figure(fig, path, dpi=110)
+
+
 def dataset_report(ds: DemoDataset, out_dir: Path, max_distance: float = 0.04, band_bins: int = 180,
                    variance_bins: int = 40, value_bins: int = 60, overlay_demo: int = 0, same_start: int = 5,
-                   max_traces: int = 100, trend_window: int = 25) -> dict:
-    """Draw the seven figures of ``ds`` into ``out_dir`` and return :func:`analysis.summary` plus what they show.
+                   max_traces: int = 100, trend_window: int = 25, modes_queries: int = 400,
+                   modes_neighbours: int = 40) -> dict:
+    """Draw the eight figures of ``ds`` into ``out_dir`` and return :func:`analysis.summary` plus what they show.
 
     ``max_distance`` (m) truncates the binned figures at that distance to the goal; ``band_bins``,
     ``variance_bins``, ``value_bins`` are the bin counts of Fig. 3.9/3.11, 3.10 and the 2-D histograms'
     ordinate; ``overlay_demo`` is drawn over the band; ``same_start`` demonstrations from the same (or the
-    nearest) start go over time; ``max_traces`` xyz traces; ``trend_window`` demonstrations per running mean.
+    nearest) start go over time; ``max_traces`` xyz traces; ``trend_window`` demonstrations per running mean;
+    ``modes_queries`` situations with ``modes_neighbours`` demonstrations each test the ambiguity of
+    ``f_h`` (:func:`~warp_assembly.demos.modes.force_modes`; skipped, with ``force_modes: null`` and the
+    reason in ``force_modes_skipped``, when ``modes_queries`` is 0 or the dataset has too few demonstrations).
     """
     out_dir = Path(out_dir)
     frames = analysis.stack_frames(ds)
@@ -168,7 +192,16 @@ def dataset_report(ds: DemoDataset, out_dir: Path, max_distance: float = 0.04, b
     results = analysis.summary(ds)
     plot_durations(ds, results["duration_quartiles_s"], out_dir / "durations.png")
     plot_by_order(ds, trend_window, out_dir / "durations_by_order.png")
+    # too few demonstrations for the neighbourhoods is not an error of the other figures: say so in the results
+    modes = force_modes(ds, modes_queries, modes_neighbours) if 0 < modes_neighbours < len(ds.demos) and modes_queries \
+        else None
+    if modes is not None:
+        plot_force_modes(modes, out_dir / "force_modes.png")
     results.update({
+        "force_modes": None if modes is None else modes.to_dict(),
+        "force_modes_skipped": None if modes is not None else (
+            "modes_queries = 0" if not modes_queries else
+            f"{len(ds.demos)} demonstrations, modes_neighbours = {modes_neighbours} needs more"),
         "frames_within_max_distance": int(band.count.sum()), "same_start_demos": [ds.keys[i] for i in same],
         "same_start_exact": exact, "figures": sorted(p.name for p in out_dir.glob("*.png")),
     })  # fmt: skip
