@@ -14,6 +14,7 @@ sizes:
     description: "minutes on 2 cores; a test of the pipeline, its numbers mean nothing (a few iterations and rollouts)."
     demos: {default: 24}
     record: {num_worlds: 24, num_operators: 4, max_duration_s: 30}
+    analysis: {modes_queries: 20, modes_neighbours: 6}   # scripts/analyze_dataset.py overrides (defaults: 400, 40)
     sweep_families: [default]
     seeds: [0]
     train: {iterations: 10, batch_size: 16, eval_interval: 5, checkpoint_interval: 5, eval_samples: 32}

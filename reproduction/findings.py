@@ -290,6 +290,37 @@ def teachers_rates(root: Path, family: str) -> dict[str, Rate] | None:
     return {lim: bootstrap_rate([run[lim] for run in runs]) for lim in runs[0]}
 
 
+def check_modes(root: Path, family: str) -> Finding:
+    """Section 3.2.4: the demonstrations are ambiguous — from one situation people push in separated ways.
+
+    Read from the ``analyze_<family>`` job (:func:`warp_assembly.demos.modes.force_modes`).
+    """
+    f = Finding(f"modes:{family}", "3.2.4", "Fig. 3.9", "The demonstrations are ambiguous: from the same situation "
+                "people apply different wrenches, which a skill must represent as a distribution (k > 1, Fig. 5.4) "
+                f"({family} operators)")
+    d = root / "data" / f"analysis_{family}"
+    results = _json(d / "results.json")
+    modes = (results or {}).get("force_modes")
+    if not modes:
+        return f
+    n = int(modes["queries"])
+    found = bootstrap_rate([np.arange(n) < round(modes["bimodal_fraction"] * n)])
+    null = bootstrap_rate([np.arange(n) < round(modes["null_fraction"] * n)])
+    per_bin = ", ".join(
+        f"{a:g}–{b:g} mm: {100 * v:.0f} %" if b < 1e6 else f"> {a:g} mm: {100 * v:.0f} %"
+        for a, b, v in zip(modes["by_distance"]["edges_mm"][:-1], modes["by_distance"]["edges_mm"][1:],
+                           modes["by_distance"]["bimodal_fraction"]))
+    f.ours = (f"{found} of {n} situations hold two separated f_h modes among their {modes['neighbours']} nearest other "
+              f"demonstrations (Gaussian surrogate: {null}); median separation D = {modes['median_separation']:.1f}; "
+              f"by distance to the goal {per_bin}")
+    f.verdict = _verdict([found.low > null.high])
+    f.evidence = ("Rule: the share of bimodal situations lies above the test's false-positive rate (intervals apart). "
+                  "A lower bound: the per-axis test finds modes ≥ 6 σ apart always, 5 σ in 75 %, 4 σ in 25 % of "
+                  "neighbourhoods (tests/test_demo_modes.py's set-up).")
+    f.figures = [d / "force_modes.png"]
+    return f
+
+
 def check_fidelity(root: Path, family: str) -> Finding:
     """The default skill (k = 4 of the k sweep) at strength 1.0 against its own teachers on the same starts."""
     f = Finding(f"fidelity:{family}", "5.1", "—", "(a check of ours) the skill at strength 1.0 is as fast as its "
@@ -538,5 +569,5 @@ def all_findings(root: Path, families: Sequence[str]) -> list[Finding]:
     """Every finding of chapter 5 for a reproduction folder, in thesis order."""
     out = []
     for family in families:
-        out += check_sweeps(root, family)
+        out += [check_modes(root, family), *check_sweeps(root, family)]
     return out + check_fdcc(root) + check_controllers(root)

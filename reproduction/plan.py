@@ -123,7 +123,7 @@ def dataset_path(out: Path, family: str) -> Path:
 def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 2, threads: int = 1) -> list[Job]:
     """All jobs of ``size`` (one entry of ``configs/reproduce.yaml``'s ``sizes``) writing below ``out``.
 
-    Order: datasets, the section-5.1 sweeps (Hydra multiruns on ``launcher`` with ``n_jobs`` side by
+    Order: datasets and their analyses, the section-5.1 sweeps (Hydra multiruns on ``launcher`` with ``n_jobs`` side by
     side, then one gather job each) and the teachers on the same starts, the section-5.2 studies and
     experiments, the section-5.3 controllers.
     """
@@ -140,6 +140,11 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             f"max_duration_s={rec['max_duration_s']}", f"seed={rec.get('seed', 0)}",
             f"dataset={dataset_path(out, family)}", f"hydra.run.dir={out / 'data' / family}"),
             out / "data" / family))
+        # the training demos' figures (Fig. 3.8-3.12, 5.1, 5.2) and how ambiguous their f_h is (section 3.2.4)
+        job_out = out / "data" / f"analysis_{family}"
+        jobs.append(Job(f"analyze_{family}", "data", "Fig. 3.9", (
+            "scripts/analyze_dataset.py", f"dataset={dataset_path(out, family)}", "mask=train",
+            *_overrides("", size.get("analysis") or {}), f"hydra.run.dir={job_out}"), job_out))
     sizing = [*_overrides("train", size["train"]), *_overrides("skill", size.get("skill") or {}),
               *_overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"})]
     variants = size["eval"].get("variants") or []

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reproduction.findings import check_sweeps, teachers_rates
+from reproduction.findings import check_modes, check_sweeps, teachers_rates
 from reproduction.plan import make_plan
 from reproduction.stats import bootstrap_rate
 
@@ -133,7 +133,7 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     jobs = make_plan(sizes["full"], tmp_path)
     names = [j.name for j in jobs]
     assert len(set(names)) == len(names)
-    for needed in ("demos_default", "demos_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
+    for needed in ("demos_default", "demos_hasty", "analyze_default", "analyze_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
                    "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite",
                    "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "teachers_default"):
         assert needed in names
@@ -152,6 +152,17 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
             sweep.job_dir(seed, f"memory_{memory}").mkdir(parents=True)
             (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text("{}")
     assert sweep.done  # a relaunch skips it
+
+
+@pytest.mark.parametrize("bimodal, verdict", [(0.20, "holds"), (0.05, "does not")])
+def test_modes_verdict_reads_the_share_against_the_false_positives(tmp_path, bimodal, verdict):
+    d = tmp_path / "data" / "analysis_default"
+    d.mkdir(parents=True)
+    (d / "results.json").write_text(json.dumps({"force_modes": {
+        "queries": 400, "neighbours": 40, "bimodal_fraction": bimodal, "null_fraction": 0.03, "median_separation": 3.5,
+        "by_distance": {"edges_mm": [0.0, 5.0, 1e9], "bimodal_fraction": [bimodal, bimodal], "queries": [200, 200]}}}))
+    f = check_modes(tmp_path, "default")
+    assert f.verdict == verdict and "surrogate: 3.0 %" in f.ours and "> 5 mm" in f.ours
 
 
 def test_teachers_are_pooled_over_the_seeds_starts(tmp_path):
@@ -202,7 +213,7 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     assert "size **smoke**" in page and page.count("| **") == len(findings)
     again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
     statuses = re.findall(r"^\S+\s+(done|ran|failed)\s+\d+ s", again.stdout, re.M)  # one line per job
-    assert again.returncode == 0 and len(statuses) == 22 and set(statuses) == {"done"}, again.stdout[-2000:]
+    assert again.returncode == 0 and len(statuses) == 23 and set(statuses) == {"done"}, again.stdout[-2000:]
 
 
 @pytest.mark.slow
