@@ -23,7 +23,7 @@ sizes:
            variants: [{name: fixed, starts: fixed, rollouts: 2}, {name: strength_1, strength: 1.0}]}
     sweeps: {k: [1, 4], memory: [1, 5], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
              quality: [q1_q2, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn], wrench_noise: [0.0, 2.0],
-             start_padding: [0, 25]}
+             start_padding: [0, 25], padding_alone: [25]}
     studies: smoke
     experiments: smoke
     controller: {trials: 2, batch: 2, time_limit: 0.2}
@@ -39,7 +39,7 @@ sizes:
            variants: [{name: fixed, starts: fixed, rollouts: 20}, {name: strength_1, strength: 1.0}]}
     sweeps: {k: [1, 2, 4, 8, 16, 32], memory: [1, 5, 10, 25, 50], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
              quality: [q0_q1, q1_q2, q2_q3, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn, gru_mdn],
-             wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25]}
+             wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25], padding_alone: [25]}
     studies: full
     experiments: full
     # s per controller: the satellite's teachers take 13-32 s (median 20 s), so a 20 s limit would measure its pace
@@ -56,7 +56,7 @@ sizes:
            variants: [{name: fixed, starts: fixed, rollouts: 30}, {name: strength_1, strength: 1.0}]}
     sweeps: {k: [1, 2, 4, 8, 16, 32], memory: [1, 5, 10, 25, 50, 100, 500], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
              quality: [q0_q1, q1_q2, q2_q3, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn, gru_mdn],
-             wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25]}
+             wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25], padding_alone: [25]}
     studies: full
     experiments: full
     controller: {trials: 1000, batch: 1000, time_limit: 60.0}

@@ -269,6 +269,7 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out.append(check_wrench_noise(root, family, values, groups, png))
         elif name == "start_padding":
             out.append(check_start_padding(root, family, values, groups, png))
+    out.append(check_padding_with_noise(root, family))
     out.append(check_fidelity(root, family))
     return out
 
@@ -354,6 +355,36 @@ def check_start_padding(root: Path, family: str, values: list[str], groups: dict
                 "skill at strength 1.0 as fast as its teachers, where the noise alone (padding 0) is slower "
                 f"({family} operators)", figures=png)
     return _against_baseline_and_teachers(f, root, family, values, groups, "0", "padding")
+
+
+def check_padding_with_noise(root: Path, family: str) -> Finding:
+    """Beyond the thesis: the 2 x 2 of start padding {0, 25} and wrench noise {0, 2} at strength 1.0 — does the
+    recipe need both, or does one lever do the work alone? Cells from the wrench_noise (padding 0), start_padding
+    (noise 2) and padding_alone (noise 0) sweeps."""
+    f = Finding(f"padding_with_noise:{family}", "5.1", "ours (fidelity)", "(ours, beyond the thesis) the padded "
+                "starts and the noise on the fed-back wrench need each other: with both the skill at strength 1.0 is "
+                f"faster than with either alone ({family} operators)")
+    cells = {}
+    for sweep, key, value, cell in (("wrench_noise", "train.wrench_input_noise", "0.0", "neither"),
+                                    ("wrench_noise", "train.wrench_input_noise", "2.0", "noise alone"),
+                                    ("padding_alone", "skill.start_padding", "25", "padding alone"),
+                                    ("start_padding", "skill.start_padding", "25", "both")):
+        jobs = [j for j in load_sweep(root / "5.1" / f"sweep_{sweep}_{family}", key) if j.value == value] \
+            if (root / "5.1" / f"sweep_{sweep}_{family}").is_dir() else []
+        if jobs and any("strength_1" in j.variants for j in jobs):
+            cells[cell] = jobs
+    if len(cells) < 4:
+        return f
+    short, _ = _limits([j for jobs in cells.values() for j in jobs])
+    rates = {cell: _rate(jobs, short, "strength_1") for cell, jobs in cells.items()}
+    parts = {f"both above {alone} (intervals apart)": rates[alone].high < rates["both"].low
+             for alone in ("noise alone", "padding alone")}
+    _success_finding(f, rates, parts, f"success within {short} at strength 1.0 on the reported mixed starts.")
+    f.ours = "strength 1.0: " + "; ".join(f"{cell}: {r}" for cell, r in rates.items())
+    f.figures = [plot_sweep_summary(f"padding x wrench noise ({family} operators)", "levers", list(cells),
+                                    {c: [j.curve for j in jobs] for c, jobs in cells.items()},
+                                    {f"strength 1.0, {short}": rates}, root / "5.1" / f"padding_with_noise_{family}.png")]
+    return f
 
 
 def _against_baseline_and_teachers(f: Finding, root: Path, family: str, values: list[str],

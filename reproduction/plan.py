@@ -24,6 +24,7 @@ SWEEPS = {
     "baselines": ("skill", "section 3.3"),
     "wrench_noise": ("train.wrench_input_noise", "ours (fidelity)"),
     "start_padding": ("skill.start_padding", "ours (fidelity)"),
+    "padding_alone": ("skill.start_padding", "ours (fidelity)"),
 }
 #: section-5.2 studies: script stem and thesis figure
 STUDIES = {

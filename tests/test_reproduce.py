@@ -135,7 +135,7 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert len(set(names)) == len(names)
     for needed in ("demos_default", "demos_hasty", "analyze_default", "analyze_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
                    "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite",
-                   "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "teachers_default"):
+                   "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "sweep_padding_alone_hasty", "teachers_default"):
         assert needed in names
     sweep = next(j for j in jobs if j.name == "sweep_memory_default")
     assert "train.memory=1,5,10,25,50,100,500" in sweep.argv and "seed=0,2,3" in sweep.command()
@@ -152,6 +152,21 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
             sweep.job_dir(seed, f"memory_{memory}").mkdir(parents=True)
             (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text("{}")
     assert sweep.done  # a relaunch skips it
+
+
+@pytest.mark.parametrize("padding_alone, verdict", [(0.3, "holds"), (0.75, "partly")])
+def test_padding_with_noise_is_the_two_by_two(tmp_path, padding_alone, verdict):
+    """Both levers above each alone: holds; padding alone as good as both: only partly."""
+    rng = np.random.default_rng(2)
+    cells = [("wrench_noise", "train.wrench_input_noise", v, r) for v, r in (("0.0", 0.1), ("2.0", 0.3))] + [
+        ("start_padding", "skill.start_padding", "25", 0.75), ("padding_alone", "skill.start_padding", "25", padding_alone)]
+    for i, (sweep, key, value, rate) in enumerate(cells):
+        _fake_job(tmp_path / "5.1" / f"sweep_{sweep}_default", i, {key: value, "seed": 0}, 1.0, rng.random(300) < 0.9,
+                  variants={"strength_1": rng.random(300) < rate})
+    found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
+    f = found["padding_with_noise"]
+    assert f.verdict == verdict, f
+    assert "neither" in f.ours and "padding alone" in f.ours and f.figures[0].is_file()
 
 
 @pytest.mark.parametrize("bimodal, verdict", [(0.20, "holds"), (0.05, "does not")])
@@ -213,7 +228,7 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     assert "size **smoke**" in page and page.count("| **") == len(findings)
     again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
     statuses = re.findall(r"^\S+\s+(done|ran|failed)\s+\d+ s", again.stdout, re.M)  # one line per job
-    assert again.returncode == 0 and len(statuses) == 23 and set(statuses) == {"done"}, again.stdout[-2000:]
+    assert again.returncode == 0 and len(statuses) == 24 and set(statuses) == {"done"}, again.stdout[-2000:]
 
 
 @pytest.mark.slow
