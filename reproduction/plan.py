@@ -49,7 +49,7 @@ class Job:
     figure: str
     argv: tuple[str, ...]
     out: Path
-    marker: str | None = "results.json"
+    marker: str = "results.json"
 
     @property
     def done(self) -> bool:
@@ -69,6 +69,7 @@ class SeededMultirun(Job):
     left to run. Done when every job's ``results.json`` exists, and ``out/marker`` (the gathered sweep) if set.
     """
 
+    marker: str | None = None
     seeds: tuple[int, ...] = ()
     leaves: tuple[str, ...] = ("",)
 
@@ -171,7 +172,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         jobs.append(SeededMultirun(f"teachers_{family}", "5.1", "ours (fidelity)", (
             "scripts/eval_skill.py", "--multirun", "policy=teachers", f"operator={family}", f"threads={threads}",
             *_overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"}), *common,
-            f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"), job_out, marker=None, seeds=seeds))
+            f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"), job_out, seeds=seeds))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""
     for name, figure in STUDIES.items():
         job_out = out / "5.2" / name
