@@ -82,7 +82,8 @@ def neighbourhoods(ds: DemoDataset, queries: int, neighbours: int, seed: int = 0
     all_states, all_f = np.concatenate(states), np.concatenate(wrenches)
     s_mean, s_std = all_states.mean(0), all_states.std(0) + 1e-12
     f_mean, f_std = all_f.mean(0), all_f.std(0) + 1e-12
-    S = _padded([(s - s_mean) / s_std for s in states], np.inf)  # (D, L, 12); padding is infinitely far
+    S = _padded([(s - s_mean) / s_std for s in states], 1e6)  # (D, L, 12); padding lies far from every state
+    S_sq = (S ** 2).sum(-1)  # |s - q|^2 = |s|^2 - 2 s.q + |q|^2: one matrix-vector product per query
     F = _padded([(f - f_mean) / f_std for f in wrenches], 0.0)
     rng = np.random.default_rng(seed)
     lengths = np.array([len(s) for s in states])
@@ -91,7 +92,8 @@ def neighbourhoods(ds: DemoDataset, queries: int, neighbours: int, seed: int = 0
     out_f = np.empty((queries, neighbours, 6))
     reach = np.empty(queries)
     for i, (d, t) in enumerate(zip(q_demo, q_frame)):
-        dist = np.sqrt(((S - S[d, t]) ** 2).sum(-1))  # (D, L); inf on padding
+        q = S[d, t]
+        dist = np.sqrt(np.maximum(S_sq - 2.0 * (S @ q) + q @ q, 0.0))  # (D, L)
         nearest = dist.argmin(1)  # each demonstration's closest frame
         closest = dist[np.arange(len(states)), nearest]
         closest[d] = np.inf  # not the query's own demonstration
