@@ -313,7 +313,9 @@ def check_modes(root: Path, family: str) -> Finding:
                            modes["by_distance"]["bimodal_fraction"]))
     f.ours = (f"{found} of {n} situations hold two separated f_h modes among their {modes['neighbours']} nearest other "
               f"demonstrations (Gaussian surrogate: {null}); median separation D = {modes['median_separation']:.1f}; "
-              f"by distance to the goal {per_bin}")
+              f"by distance to the goal {per_bin}; most often along " + ", ".join(
+                  f"{axis} ({100 * v:.0f} %)" for axis, v in sorted((modes.get("by_axis") or {}).items(),
+                                                                    key=lambda kv: -kv[1])[:3]))
     f.verdict = _verdict([found.low > null.high])
     f.evidence = ("Rule: the share of bimodal situations lies above the test's false-positive rate (intervals apart). "
                   "A lower bound: the per-axis test finds modes ≥ 6 σ apart always, 5 σ in 75 %, 4 σ in 25 % of "

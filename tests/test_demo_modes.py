@@ -32,6 +32,7 @@ def test_two_groups_of_people_are_found_and_one_is_not(bimodal):
     assert r.null_fraction < 0.15
     if bimodal:
         assert r.bimodal_fraction > 0.8 and r.median_separation > 3.0
+        assert r.by_axis["t_y"] == r.bimodal_fraction and max(v for k, v in r.by_axis.items() if k != "t_y") < 0.15
     else:
         assert r.bimodal_fraction < 0.15
 

@@ -175,9 +175,11 @@ def test_modes_verdict_reads_the_share_against_the_false_positives(tmp_path, bim
     d.mkdir(parents=True)
     (d / "results.json").write_text(json.dumps({"force_modes": {
         "queries": 400, "neighbours": 40, "bimodal_fraction": bimodal, "null_fraction": 0.03, "median_separation": 3.5,
+        "by_axis": {"f_x": 0.01, "t_x": bimodal, "t_z": bimodal / 2},
         "by_distance": {"edges_mm": [0.0, 5.0, 1e9], "bimodal_fraction": [bimodal, bimodal], "queries": [200, 200]}}}))
     f = check_modes(tmp_path, "default")
     assert f.verdict == verdict and "surrogate: 3.0 %" in f.ours and "> 5 mm" in f.ours
+    assert f"most often along t_x ({100 * bimodal:.0f} %), t_z" in f.ours
 
 
 def test_teachers_are_pooled_over_the_seeds_starts(tmp_path):

@@ -26,6 +26,8 @@ from sklearn.mixture import GaussianMixture
 from warp_assembly.demos.analysis import distance_to_goal
 from warp_assembly.demos.dataset import DemoDataset
 
+AXES = ("f_x", "f_y", "f_z", "t_x", "t_y", "t_z")
+
 
 @dataclass(frozen=True)
 class ForceModes:
@@ -38,6 +40,7 @@ class ForceModes:
         median_separation: median over the bimodal neighbourhoods of the largest Ashman's D (NaN if none).
         median_neighbour_distance: median distance of the farthest neighbour to its query, in the
             standardised state units (how local "the same situation" is).
+        by_axis: ``{"f_x": share, ..., "t_z": share}`` of neighbourhoods bimodal along each wrench axis.
         by_distance: ``{"edges_mm": (K + 1,), "bimodal_fraction": (K,), "queries": (K,)}`` over the
             query's distance to the goal.
     """
@@ -48,6 +51,7 @@ class ForceModes:
     null_fraction: float
     median_separation: float
     median_neighbour_distance: float
+    by_axis: dict
     by_distance: dict
 
     def to_dict(self) -> dict:
@@ -104,13 +108,13 @@ def neighbourhoods(ds: DemoDataset, queries: int, neighbours: int, seed: int = 0
     return out_f, reach, goal
 
 
-def two_modes(f: np.ndarray, bic_margin: float, min_weight: float, seed: int = 0) -> float:
-    """The largest Ashman's D of two separated modes along one axis of ``f`` ``(K, 6)``, or 0 if none has two.
+def two_modes(f: np.ndarray, bic_margin: float, min_weight: float, seed: int = 0) -> np.ndarray:
+    """``(6,)`` Ashman's D of two separated modes along each axis of ``f`` ``(K, 6)``, 0 where one Gaussian does.
 
     Each wrench axis on its own (one against two 1-D Gaussians): a 6-D fit would pay 13 parameters in the BIC
     for a split that lives on one axis, and miss it in a neighbourhood of tens of demonstrations.
     """
-    best = 0.0
+    out = np.zeros(f.shape[1])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         for axis in range(f.shape[1]):
@@ -121,8 +125,8 @@ def two_modes(f: np.ndarray, bic_margin: float, min_weight: float, seed: int = 0
                 continue
             mu, var = two.means_.ravel(), two.covariances_.ravel()
             d = abs(mu[0] - mu[1]) / np.sqrt((var[0] + var[1]) / 2)
-            best = max(best, float(d) if d > 2.0 else 0.0)
-    return best
+            out[axis] = d if d > 2.0 else 0.0
+    return out
 
 
 def force_modes(ds: DemoDataset, queries: int = 400, neighbours: int = 40, bic_margin: float = 10.0,
@@ -135,9 +139,10 @@ def force_modes(ds: DemoDataset, queries: int = 400, neighbours: int = 40, bic_m
     """
     f, reach, goal = neighbourhoods(ds, queries, neighbours, seed)
     rng = np.random.default_rng(seed + 1)
-    sep = np.array([two_modes(fi, bic_margin, min_weight, seed) for fi in f])
+    per_axis = np.array([two_modes(fi, bic_margin, min_weight, seed) for fi in f])  # (Q, 6)
+    sep = per_axis.max(1)
     null = np.array([two_modes(rng.multivariate_normal(fi.mean(0), np.cov(fi.T), len(fi)), bic_margin, min_weight,
-                               seed) for fi in f])
+                               seed).max() for fi in f])
     edges = np.asarray(distance_edges_mm, dtype=np.float64)
     bins = np.clip(np.searchsorted(edges, goal * 1e3, side="right") - 1, 0, len(edges) - 2)
     counts = np.bincount(bins, minlength=len(edges) - 1)
@@ -147,4 +152,5 @@ def force_modes(ds: DemoDataset, queries: int = 400, neighbours: int = 40, bic_m
         null_fraction=float((null > 0).mean()),
         median_separation=float(np.median(sep[sep > 0])) if (sep > 0).any() else float("nan"),
         median_neighbour_distance=float(np.median(reach)),
+        by_axis=dict(zip(AXES, (per_axis > 0).mean(0).tolist())),
         by_distance={"edges_mm": edges.tolist(), "bimodal_fraction": per_bin, "queries": counts.tolist()})

@@ -140,20 +140,23 @@ def plot_by_order(ds: DemoDataset, window: int, path: Path) -> None:
 
 
 def plot_force_modes(modes: ForceModes, path: Path) -> None:
-    """Share of situations whose neighbouring demonstrations push in two separated ways, by distance to goal."""
+    """Share of situations whose neighbouring demonstrations push in two separated ways: by the query's
+    distance to the goal (left) and by wrench axis (right), against the test's false-positive rate."""
+    plt = pyplot()
+    fig, (by_d, by_a) = plt.subplots(1, 2, figsize=(10, 3.6), gridspec_kw={"width_ratios": [3, 4]})
     edges = modes.by_distance["edges_mm"]
     labels = [f"{a:g}-{b:g} mm" if b < 1e6 else f"> {a:g} mm" for a, b in zip(edges[:-1], edges[1:])]
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.bar(labels, [100 * v for v in modes.by_distance["bimodal_fraction"]], color="tab:blue", label="demonstrations")
-    ax.axhline(100 * modes.bimodal_fraction, color="tab:blue", ls="--", lw=1, label="all situations")
-    ax.axhline(100 * modes.null_fraction, color="k", ls=":", label="Gaussian surrogate (false positives)")
+    by_d.bar(labels, [100 * v for v in modes.by_distance["bimodal_fraction"]], color="tab:blue")
     for i, n in enumerate(modes.by_distance["queries"]):
-        ax.annotate(f"n={n}", (i, 0), xytext=(0, 3), textcoords="offset points", ha="center", fontsize=8, color="w")
-    ax.set_ylabel("two separated f_h modes [%]")
-    ax.set_xlabel("query's distance to the goal")
-    ax.set_title(f"{modes.neighbours} nearest other demonstrations per situation")
-    ax.legend(fontsize=8)
+        by_d.annotate(f"n={n}", (i, 0), xytext=(0, 3), textcoords="offset points", ha="center", fontsize=8, color="w")
+    by_d.set(xlabel="query's distance to the goal", ylabel="two separated f_h modes [%]",
+             title=f"{modes.neighbours} nearest other demonstrations each")
+    by_a.bar(list(modes.by_axis), [100 * v for v in modes.by_axis.values()], color="tab:green")
+    by_a.set(xlabel="wrench axis", title="along which axis")
+    for ax in (by_d, by_a):
+        ax.axhline(100 * modes.bimodal_fraction, color="tab:blue", ls="--", lw=1, label="any axis, all situations")
+        ax.axhline(100 * modes.null_fraction, color="k", ls=":", label="Gaussian surrogate (false positives)")
+    by_a.legend(fontsize=8)
     save_figure(fig, path, dpi=110)
 
 
