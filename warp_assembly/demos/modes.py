@@ -1,7 +1,8 @@
 """How many ways people push from the same situation: modes of ``f_h`` among neighbouring demonstrations.
 
-The thesis explains why a one-component skill (k = 1, Fig. 5.4) cannot assemble by the demonstrations being
-multimodal: from one situation, different people push in different ways (section 3.3.2). This module
+The thesis motivates the mixture output, and explains why a one-component skill (k = 1, Fig. 5.4) cannot
+assemble, by the ambiguity of the demonstrations: from one situation, different people push in different ways
+(sections 3.2.4, 3.3.2). This module
 measures that in a dataset. For each query frame it takes the ``neighbours`` other demonstrations that came
 closest to the query's state — pose and twist ``(x, x_dot)``, each dimension in units of its spread over the
 dataset — one frame from each, so that the sample holds independent people's choices rather than one
@@ -79,6 +80,8 @@ def neighbourhoods(ds: DemoDataset, queries: int, neighbours: int, seed: int = 0
     Returns ``f_h`` ``(Q, K, 6)`` standardised per axis over the dataset, the farthest neighbour's distance
     ``(Q,)`` in standardised state units and the query's distance to the goal ``(Q,)`` [m].
     """
+    if queries < 1 or neighbours < 2:
+        raise ValueError(f"need at least one query and two neighbours, got queries={queries}, neighbours={neighbours}")
     if len(ds.demos) <= neighbours:
         raise ValueError(f"{neighbours} neighbours need more than {neighbours} demonstrations, the dataset has "
                          f"{len(ds.demos)}")
