@@ -385,7 +385,8 @@ def check_padding_with_noise(root: Path, family: str) -> Finding:
     f.ours = "strength 1.0: " + "; ".join(f"{cell}: {r}" for cell, r in rates.items())
     f.figures = [plot_sweep_summary(f"padding x wrench noise ({family} operators)", "levers", list(cells),
                                     {c: [j.curve for j in jobs] for c, jobs in cells.items()},
-                                    {f"strength 1.0, {short}": rates}, root / "5.1" / f"padding_with_noise_{family}.png")]
+                                    {f"strength 1.0, {short}": rates},
+                                    root / "5.1" / f"sweep_padding_alone_{family}" / "two_by_two.png")]
     return f
 
 
