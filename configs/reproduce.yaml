@@ -7,6 +7,7 @@ only: null                           # run only these jobs, e.g. [sweep_k_defaul
 launcher: joblib                     # Hydra launcher of the 5.1 sweeps: joblib | submitit_local | submitit_slurm | ray
 n_jobs: 2                            # joblib: sweep jobs side by side
 threads: 1                           # torch threads per job
+parallel_sweeps: 1                   # 5.1 multiruns at once; on submitit_slurm / ray set 16 (one per sweep)
 progress: true
 
 sizes:

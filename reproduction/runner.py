@@ -7,13 +7,14 @@ import os
 import subprocess
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm import tqdm
 
 from assembly_common.results import write_json
-from reproduction.plan import ROOT, Job, gather_command
+from reproduction.plan import ROOT, Job, SeededMultirun, gather_command
 from reproduction.version import code_version
 
 #: written into a job's folder when it finishes: the commit of the code that ran it and its wall time
@@ -45,38 +46,58 @@ def _record_run(path: Path, commit: str, wall_s: float) -> None:
     write_json(path, {"commit": commit, "wall_s": round(sum(r["wall_s"] for r in runs), 1), "runs": runs})
 
 
-def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = True) -> list[Outcome]:
+def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = True,
+             parallel_sweeps: int = 1) -> list[Outcome]:
     """Run every job of ``jobs`` that is not done; a failing job is logged and the others still run.
 
     Sweeps are gathered (``plot_sweep.py --limit limit_s``) after their multirun. Each job's stdout and
-    stderr go to ``logs/<name>.log``. Returns one :class:`Outcome` per job, in order.
+    stderr go to ``logs/<name>.log``. Consecutive seeded multiruns (the section-5.1 sweeps and teachers) run
+    ``parallel_sweeps`` at a time: 1 here, where each multirun already fills the cores; on a cluster launcher,
+    where a multirun only waits on its array, as many as there are sweeps. Returns one :class:`Outcome` per job,
+    in order.
     """
+    if parallel_sweeps < 1:
+        raise ValueError(f"parallel_sweeps must be at least 1, got {parallel_sweeps}")
     logs.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    outcomes = []
     version = code_version()
-    bar = tqdm(jobs, desc="reproduce", unit="job", disable=not progress)
-    for job in bar:
-        log = logs / f"{job.name}.log"
-        if job.done:
-            outcomes.append(Outcome(job, "done", 0.0, log))
-            continue
-        bar.set_postfix_str(job.name)
-        t0 = time.perf_counter()
-        commands = [job.command()]
-        if job.marker == "sweep.csv":
-            commands.append(gather_command(job, limit_s))
-        ok = True
-        with open(log, "w") as fh:
-            for cmd in commands:
-                fh.write("$ " + " ".join(cmd) + "\n")
-                fh.flush()
-                rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=fh, stderr=subprocess.STDOUT).returncode
-                if rc != 0:
-                    fh.write(f"exit status {rc}\n")
-                    ok = False
-                    break
-        if ok and job.done:
-            _record_run(job.out / RECORD_FILE, version, time.perf_counter() - t0)
-        outcomes.append(Outcome(job, "ran" if ok and job.done else "failed", time.perf_counter() - t0, log))
+    outcomes: list[Outcome | None] = [None] * len(jobs)
+    bar = tqdm(total=len(jobs), desc="reproduce", unit="job", disable=not progress)
+    i = 0
+    while i < len(jobs):
+        end = i + 1
+        if parallel_sweeps > 1:
+            while end < len(jobs) and isinstance(jobs[i], SeededMultirun) and isinstance(jobs[end], SeededMultirun):
+                end += 1
+        bar.set_postfix_str(jobs[i].name if end == i + 1 else f"{end - i} sweeps")
+        with ThreadPoolExecutor(min(parallel_sweeps, end - i)) as pool:  # threads only wait on subprocesses
+            for k, outcome in enumerate(pool.map(lambda job: _run_job(job, logs, limit_s, env, version), jobs[i:end])):
+                outcomes[i + k] = outcome
+        bar.update(end - i)
+        i = end
+    bar.close()
     return outcomes
+
+
+def _run_job(job: Job, logs: Path, limit_s: float, env: dict, version: str) -> Outcome:
+    """One job: skipped when done, else its command (and a sweep's gather) with the output in its log."""
+    log = logs / f"{job.name}.log"
+    if job.done:
+        return Outcome(job, "done", 0.0, log)
+    t0 = time.perf_counter()
+    commands = [job.command()]
+    if job.marker == "sweep.csv":
+        commands.append(gather_command(job, limit_s))
+    ok = True
+    with open(log, "w") as fh:
+        for cmd in commands:
+            fh.write("$ " + " ".join(cmd) + "\n")
+            fh.flush()
+            rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=fh, stderr=subprocess.STDOUT).returncode
+            if rc != 0:
+                fh.write(f"exit status {rc}\n")
+                ok = False
+                break
+    if ok and job.done:
+        _record_run(job.out / RECORD_FILE, version, time.perf_counter() - t0)
+    return Outcome(job, "ran" if ok and job.done else "failed", time.perf_counter() - t0, log)

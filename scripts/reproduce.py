@@ -44,7 +44,8 @@ def main(cfg: DictConfig) -> None:
         if unknown:
             raise ValueError(f"only: no jobs {sorted(unknown)}; the plan has {sorted(names)}")
         jobs = [j for j in jobs if j.name in set(cfg.only)]
-    outcomes = run_jobs(jobs, out / "logs", limit_s=float(size["eval"]["time_limits"][0]), progress=bool(cfg.progress))
+    outcomes = run_jobs(jobs, out / "logs", limit_s=float(size["eval"]["time_limits"][0]), progress=bool(cfg.progress),
+                        parallel_sweeps=int(cfg.parallel_sweeps))
     findings = all_findings(out, size["sweep_families"])
     command = " ".join(["python scripts/reproduce.py", *sys.argv[1:]])
     wall = time.perf_counter() - t0

@@ -6,6 +6,7 @@ import json
 import os
 import re
 import subprocess
+import time
 import sys
 from pathlib import Path
 
@@ -258,3 +259,25 @@ def test_a_jobs_record_keeps_every_run(tmp_path):
     record = Outcome(job, "ran", 50.0, tmp_path / "log").record
     assert record["wall_s"] == 150.0 and record["commit"] == "bbb"
     assert record["runs"] == [{"commit": "aaa", "wall_s": 100.0}, {"commit": "bbb", "wall_s": 50.0}]
+
+
+def test_sweeps_run_side_by_side_when_asked_and_keep_their_order(tmp_path):
+    """parallel_sweeps > 1 (a cluster launcher): consecutive seeded multiruns at once; other jobs one by one."""
+    from reproduction.plan import Job, SeededMultirun
+    from reproduction.runner import run_jobs
+
+    def finishing(out: Path, result: Path) -> tuple[str, ...]:
+        return ("-c", f"import pathlib, time; time.sleep(1.5); p = pathlib.Path({str(result)!r}); "
+                      "p.parent.mkdir(parents=True, exist_ok=True); p.write_text('{}')")
+
+    first = Job("first", "data", "-", finishing(tmp_path / "a", tmp_path / "a" / "results.json"), tmp_path / "a")
+    sweeps = [SeededMultirun(f"sweep_{i}", "5.1", "-", finishing(tmp_path / f"s{i}", tmp_path / f"s{i}" / "seed_0" / "results.json"),
+                             tmp_path / f"s{i}", seeds=(0,)) for i in range(4)]
+    t0 = time.perf_counter()
+    outcomes = run_jobs([first, *sweeps], tmp_path / "logs", limit_s=1.0, progress=False, parallel_sweeps=4)
+    wall = time.perf_counter() - t0
+    assert [o.job.name for o in outcomes] == ["first", "sweep_0", "sweep_1", "sweep_2", "sweep_3"]
+    assert {o.status for o in outcomes} == {"ran"}
+    assert wall < 1.5 * 5 - 1.5, wall  # the four sweeps overlapped (one after another: >= 7.5 s)
+    with pytest.raises(ValueError, match="at least 1"):
+        run_jobs([first], tmp_path / "logs", limit_s=1.0, progress=False, parallel_sweeps=0)
