@@ -39,7 +39,7 @@ CANNOT_RUN = {
     r"^bash \.ci/run": "CI itself: installs, then runs the test suite",
     r"^python scripts/teleoperate\.py": "interactive: a SpaceMouse or key presses in a terminal, in real time",
     r"^python scripts/replay\.py (?!--dataset)": "opens the Rerun viewer on a recording",
-    r"submitit_slurm": "needs a Slurm cluster with GPUs",
+    r"submitit_slurm": "needs a Slurm cluster",
     r"^python -m warp_assembly\.assets\.make_meshes": "rewrites the shipped STL files inside the package",
     r"^python scripts/export_skill\.py": "rewrites a shipped skill in skill_controller/assets (each sidecar JSON "
                                           "records the exact command that wrote it)",
