@@ -59,6 +59,15 @@ class Job:
         """The command line, run from the repository root."""
         return [sys.executable, *self.argv]
 
+    def commands(self, limit_s: float) -> list[list[str]]:
+        """What is left to run, in order: the command, and for a gathered sweep (``marker == "sweep.csv"``)
+        ``scripts/plot_sweep.py`` after it (its boxplots at ``limit_s``)."""
+        run = [self.command()] if self.has_work() else []
+        return run + ([gather_command(self, limit_s)] if self.marker == "sweep.csv" else [])
+
+    def has_work(self) -> bool:
+        return not self.done
+
 
 @dataclass(frozen=True)
 class SeededMultirun(Job):
@@ -83,6 +92,9 @@ class SeededMultirun(Job):
     @property
     def done(self) -> bool:
         return not self.pending_seeds() and (self.marker is None or (self.out / self.marker).is_file())
+
+    def has_work(self) -> bool:
+        return bool(self.pending_seeds())  # every model there: only the gather is left, if any
 
     def command(self) -> list[str]:
         """The multirun over the pending seeds (all of them when none is)."""

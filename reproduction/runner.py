@@ -8,13 +8,14 @@ import subprocess
 import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from itertools import groupby
 from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm import tqdm
 
 from assembly_common.results import write_json
-from reproduction.plan import ROOT, Job, SeededMultirun, gather_command
+from reproduction.plan import ROOT, Job, SeededMultirun
 from reproduction.version import code_version
 
 #: written into a job's folder when it finishes: the commit of the code that ran it and its wall time
@@ -61,20 +62,19 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
     logs.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     version = code_version()
-    outcomes: list[Outcome | None] = [None] * len(jobs)
+    outcomes = []
     bar = tqdm(total=len(jobs), desc="reproduce", unit="job", disable=not progress)
-    i = 0
-    while i < len(jobs):
-        end = i + 1
-        if parallel_sweeps > 1:
-            while end < len(jobs) and isinstance(jobs[i], SeededMultirun) and isinstance(jobs[end], SeededMultirun):
-                end += 1
-        bar.set_postfix_str(jobs[i].name if end == i + 1 else f"{end - i} sweeps")
-        with ThreadPoolExecutor(min(parallel_sweeps, end - i)) as pool:  # threads only wait on subprocesses
-            for k, outcome in enumerate(pool.map(lambda job: _run_job(job, logs, limit_s, env, version), jobs[i:end])):
-                outcomes[i + k] = outcome
-        bar.update(end - i)
-        i = end
+
+    def run(job: Job) -> Outcome:
+        bar.set_postfix_str(job.name)
+        return _run_job(job, logs, limit_s, env, version)
+
+    for seeded, group in groupby(jobs, key=lambda job: isinstance(job, SeededMultirun)):
+        # threads only wait on the subprocesses; map keeps the plan's order
+        with ThreadPoolExecutor(parallel_sweeps if seeded else 1) as pool:
+            for outcome in pool.map(run, list(group)):
+                outcomes.append(outcome)
+                bar.update()
     bar.close()
     return outcomes
 
@@ -85,12 +85,9 @@ def _run_job(job: Job, logs: Path, limit_s: float, env: dict, version: str) -> O
     if job.done:
         return Outcome(job, "done", 0.0, log)
     t0 = time.perf_counter()
-    commands = [job.command()]
-    if job.marker == "sweep.csv":
-        commands.append(gather_command(job, limit_s))
     ok = True
     with open(log, "w") as fh:
-        for cmd in commands:
+        for cmd in job.commands(limit_s):
             fh.write("$ " + " ".join(cmd) + "\n")
             fh.flush()
             rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=fh, stderr=subprocess.STDOUT).returncode

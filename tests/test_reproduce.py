@@ -153,6 +153,8 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
             sweep.job_dir(seed, f"memory_{memory}").mkdir(parents=True)
             (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text("{}")
     assert sweep.done  # a relaunch skips it
+    (sweep.out / "sweep.csv").unlink()  # every model there, the gather lost: only the gather runs again
+    assert not sweep.done and [c[1] for c in sweep.commands(12.0)] == ["scripts/plot_sweep.py"]
 
 
 @pytest.mark.parametrize("padding_alone, verdict", [(0.3, "holds"), (0.75, "partly")])
