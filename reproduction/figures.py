@@ -17,12 +17,18 @@ def plot_sweep_summary(title: str, label: str, values: Sequence[str], curves: di
 
     Bottom: success rate per value with its 95 % interval, one marker per evaluation (``rates[evaluation][value]``,
     e.g. ``"12s"``, ``"20s"``, ``"fixed 12s"``). ``curves[value]`` holds one curve (rows with ``iteration`` and
-    ``eval_loss``) per training seed. Written atomically as PNG; returns ``path``.
+    ``eval_loss``) per training seed; with no curves at all only the bottom panel is drawn. Written atomically as PNG; returns ``path``.
     """
     plt = pyplot()
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(max(6.0, 0.9 * len(values) + 3), 7))
+    trained = any(c for runs in curves.values() for c in runs)
+    width_in = max(6.0, 0.9 * len(values) + 3)
+    if trained:
+        fig, (top, bottom) = plt.subplots(2, 1, figsize=(width_in, 7))
+    else:  # evaluations of models trained elsewhere: no curves to draw
+        fig, bottom = plt.subplots(figsize=(width_in, 3.8))
+        bottom.set_title(title)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, v in enumerate(values):
+    for i, v in enumerate(values if trained else []):
         runs = [c for c in curves.get(v, []) if c]
         if not runs:
             continue
@@ -33,8 +39,9 @@ def plot_sweep_summary(title: str, label: str, values: Sequence[str], curves: di
         top.plot(it, loss.mean(0), color=color, label=f"{label}={v}" + (f" ({len(runs)} seeds)" if len(runs) > 1 else ""))
         if len(runs) > 1:
             top.fill_between(it, loss.min(0), loss.max(0), color=color, alpha=0.2)
-    top.set(xlabel="iteration", ylabel="held-out loss", title=title)
-    top.legend(fontsize=7)
+    if trained:
+        top.set(xlabel="iteration", ylabel="held-out loss", title=title)
+        top.legend(fontsize=7)
     x = np.arange(len(values))
     width = 0.8 / max(len(rates), 1)
     for j, (name, by_value) in enumerate(rates.items()):

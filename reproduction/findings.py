@@ -79,20 +79,25 @@ def _successes(rows: list[dict]) -> dict[str, np.ndarray]:
     return {lim: np.array([r[f"success_{lim}"] == "True" for r in rows]) for lim in limits}
 
 
-def load_sweep(sweep_dir: Path, key: str) -> list[SweepJob]:
-    """Every finished job of a sweep folder, with the value of the swept ``key`` and its seed."""
+def load_sweep(sweep_dir: Path, key: str, trained: bool = True) -> list[SweepJob]:
+    """Every finished job of a sweep folder, with the value of the swept ``key`` and its seed.
+
+    ``trained=False`` also takes evaluations of models trained elsewhere (no ``train`` results: loss NaN, no curve).
+    """
     jobs = []
     for res in sorted(sweep_dir.rglob("results.json")):  # seed_<s>/<value>/ (plan.SeededMultirun)
         d = res.parent
         results = json.loads(res.read_text())
-        if results.get("train") is None or not (d / "rollouts.csv").is_file():
+        train = results.get("train")
+        if (trained and train is None) or not (d / "rollouts.csv").is_file():
             continue
         ov = _overrides(d)
         # the job's own folder, not the absolute path results.json recorded (the run folder may have moved)
         variant_csv = {name: d / Path(v["rollouts_csv"]).name for name, v in (results.get("variants") or {}).items()}
         variants = {name: _successes(_read_csv(path)) for name, path in variant_csv.items() if path.is_file()}
         jobs.append(SweepJob(ov.get(key, "?"), int(ov.get("seed", results.get("seed", 0)) or 0),
-                             float(results["train"]["best_eval_loss"]), _read_csv(d / "curve.csv"),
+                             float(train["best_eval_loss"]) if train else math.nan,
+                             _read_csv(d / "curve.csv") if train else [],
                              _successes(_read_csv(d / "rollouts.csv")), variants))
     return jobs
 
@@ -195,6 +200,11 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                     if any(j.variants.get("fixed") for j in all_jobs):
                         f_sim.evidence += " Fixed start: " + _rates_text(
                             {v: _rate(groups[v], short, "fixed") for v in values}, "k") + "."
+                    lse = _decoded(root, family)
+                    if lse:
+                        f_sim.evidence += (" Decoded by least squares instead of sampled (the decoding finding), "
+                                           f"within {short}: " + _rates_text(
+                                               {v: _rate(lse[v], short) for v in values if v in lse}, "k") + ".")
             f_loss.figures = f_sim.figures = png
             out += [f_loss, f_sim]
         elif name == "memory":
@@ -269,9 +279,44 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out.append(check_wrench_noise(root, family, values, groups, png))
         elif name == "start_padding":
             out.append(check_start_padding(root, family, values, groups, png))
+    out.append(check_decoding(root, family))
     out.append(check_padding_with_noise(root, family))
     out.append(check_fidelity(root, family))
     return out
+
+
+def _decoded(root: Path, family: str) -> dict[str, list[SweepJob]]:
+    """The k sweep's models decoded by least squares (the ``decoding_<family>`` job), by k."""
+    d = root / "5.1" / f"decoding_{family}"
+    return _by_value(load_sweep(d, "k", trained=False)) if d.is_dir() else {}
+
+
+def check_decoding(root: Path, family: str) -> Finding:
+    """Section 3.3.5: sampling the mixture against its least-squares estimate, every model of the k sweep both
+    ways on the same starts (the sweep's own evaluation and the ``decoding_<family>`` job)."""
+    f = Finding(f"decoding:{family}", "3.3.5", "section 3.3.5", "A least-squares estimate of the mixture averages "
+                "the strategies and loses them; the skill must sample, and the randomness also breaks deadlocks "
+                f"({family} operators)")
+    sweep_dir = root / "5.1" / f"sweep_k_{family}"
+    sampled = _by_value(load_sweep(sweep_dir, "skill.k")) if sweep_dir.is_dir() else {}
+    lse = _decoded(root, family)
+    values = _order([v for v in sampled if v in lse], "skill.k")
+    if not values:
+        return f
+    _, long = _limits([j for v in values for j in sampled[v]])
+    rates = {"sampled": {v: _rate(sampled[v], long) for v in values},
+             "least squares": {v: _rate(lse[v], long) for v in values}}
+    parts = {f"sampling above least squares at k = {v} (intervals apart)":
+             rates["least squares"][v].high < rates["sampled"][v].low for v in values}
+    _success_finding(f, {**{f"{v} sampled": rates["sampled"][v] for v in values},
+                         **{f"{v} least squares": rates["least squares"][v] for v in values}},
+                     parts, f"success within {long} on the reported mixed starts, the same starts both ways.")
+    f.ours = "; ".join(f"k={v}: sampled {rates['sampled'][v]}, least squares {rates['least squares'][v]}"
+                       for v in values)
+    f.figures = [plot_sweep_summary(f"section 3.3.5: sampled vs least-squares decoding ({family} operators)", "k",
+                                    values, {}, {f"{name}, {long}": r for name, r in rates.items()},
+                                    root / "5.1" / f"decoding_{family}" / "summary.png")]
+    return f
 
 
 def _reaches(rate: Rate, target: Rate) -> bool:

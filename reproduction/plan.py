@@ -138,8 +138,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
     """All jobs of ``size`` (one entry of ``configs/reproduce.yaml``'s ``sizes``) writing below ``out``.
 
     Order: datasets and their analyses, the section-5.1 sweeps (Hydra multiruns on ``launcher`` with ``n_jobs`` side by
-    side, then one gather job each) and the teachers on the same starts, the section-5.2 studies and
-    experiments, the section-5.3 controllers.
+    side, then one gather job each; after the k sweep, its models decoded by least squares) and the teachers on the
+    same starts, the section-5.2 studies and experiments, the section-5.3 controllers.
     """
     out = Path(out)
     jobs: list[Job] = []
@@ -179,6 +179,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                 f"{key}={_sweep_values(values)}", f"threads={threads}", *sizing, *launch, f"hydra.sweep.dir={sweep_dir}",
                 "hydra.sweep.subdir=seed_${seed}/" + f"{name}_{value}"), sweep_dir, marker="sweep.csv",
                 seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values)))
+            if name == "k":
+                jobs.append(_decoding_job(out, family, sweep_dir, values, seeds, size["eval"], threads, launch))
         # the imitation-fidelity baseline: the demonstrators themselves on each training seed's starts
         job_out = out / "5.1" / f"teachers_{family}"
         jobs.append(SeededMultirun(f"teachers_{family}", "5.1", "ours (fidelity)", (
@@ -202,6 +204,21 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             f"time_limit={_controller_time_limit(ctl['time_limit'], name)}", f"threads={threads}", *common,
             f"hydra.run.dir={job_out}"), job_out))
     return jobs
+
+
+def _decoding_job(out: Path, family: str, sweep_dir: Path, ks: Sequence, seeds: tuple[int, ...], ev: Mapping,
+                  threads: int, launch: list[str]) -> SeededMultirun:
+    """Section 3.3.5: the k sweep's models decoded by the least-squares estimate (``eval.mode=mean``) instead of
+    sampling, on the same starts (the same seeds) and with the same evaluations, one job per model."""
+    job_out = out / "5.1" / f"decoding_{family}"
+    evaluation = [*_overrides("eval", {k: v for k, v in ev.items() if k != "variants"}), "eval.mode=mean"]
+    if ev.get("variants"):
+        evaluation.append("eval.variants=" + _hydra_value(list(ev["variants"])))
+    return SeededMultirun(f"decoding_{family}", "5.1", "section 3.3.5", (
+        "scripts/eval_skill.py", "--multirun", f"checkpoint={sweep_dir}/seed_${{seed}}/k_${{k}}/checkpoint.pt",
+        f"+k={_sweep_values(ks)}", f"threads={threads}", *evaluation, "progress=false", *launch,
+        f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}/k_${k}"), job_out,
+        seeds=seeds, leaves=tuple(f"k_{k}" for k in ks))
 
 
 def _controller_time_limit(limits, name: str) -> float:

@@ -46,16 +46,19 @@ def _rollouts_csv(path: Path, success: np.ndarray, limits=("12s", "20s")) -> Non
     path.write_text("\n".join(",".join(map(str, r)) for r in [header, *rows]) + "\n")
 
 
-def _fake_job(root: Path, num: int, overrides: dict, loss: float, success: np.ndarray, limits=("12s", "20s"),
+def _fake_job(root: Path, num: int, overrides: dict, loss: float | None, success: np.ndarray, limits=("12s", "20s"),
               variants: dict | None = None):
+    """A finished sweep job; ``loss=None``: an evaluation of a model trained elsewhere (no curve, ``train: null``)."""
     d = root / f"seed_{overrides.get('seed', 0)}" / str(num)
     (d / ".hydra").mkdir(parents=True)
     (d / ".hydra" / "overrides.yaml").write_text("".join(f"- {k}={v}\n" for k, v in overrides.items()))
-    (d / "curve.csv").write_text("iteration,train_loss,eval_loss,eval_mse,wall_s\n0,1,1,1,0\n10,1,%g,1,1\n" % loss)
+    if loss is not None:
+        (d / "curve.csv").write_text("iteration,train_loss,eval_loss,eval_mse,wall_s\n0,1,1,1,0\n10,1,%g,1,1\n" % loss)
     _rollouts_csv(d / "rollouts.csv", success, limits)
     for name, v_success in (variants or {}).items():
         _rollouts_csv(d / f"rollouts_{name}.csv", v_success, limits)
-    (d / "results.json").write_text(json.dumps({"train": {"best_eval_loss": loss}, "variants": {
+    train = None if loss is None else {"best_eval_loss": loss}
+    (d / "results.json").write_text(json.dumps({"train": train, "variants": {
         name: {"rollouts_csv": f"/elsewhere/rollouts_{name}.csv"} for name in (variants or {})}}))
 
 
@@ -72,6 +75,20 @@ def test_k_sweep_verdict_follows_the_data(tmp_path, k1_succeeds):
     assert found["k_loss"].verdict == "holds", found["k_loss"]
     assert found["k_sim"].verdict == ("partly" if k1_succeeds else "holds"), found["k_sim"]
     assert found["memory_loss"].verdict == "not run" and found["fidelity"].verdict == "not run"
+
+
+@pytest.mark.parametrize("k4_least_squares, verdict", [(0.0, "holds"), (0.6, "partly")])
+def test_decoding_verdict_compares_each_k_both_ways(tmp_path, k4_least_squares, verdict):
+    """Section 3.3.5: the k sweep's models sampled (their own evaluation) against the same models decoded by least
+    squares (the decoding job, ``+k`` overrides, no training); the k = 1 finding cites the latter."""
+    for i, (k, loss, sampled, lse) in enumerate([(1, 4.0, 0.6, 0.15), (4, 1.0, 0.6, k4_least_squares)]):
+        _fake_job(tmp_path / "5.1" / "sweep_k_default", i, {"skill.k": k, "seed": 0}, loss, np.arange(300) < 300 * sampled)
+        _fake_job(tmp_path / "5.1" / "decoding_default", i, {"+k": k, "seed": 0}, None, np.arange(300) < 300 * lse)
+    found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
+    f = found["decoding"]
+    assert f.verdict == verdict, f
+    assert "k=1: sampled 60.0 %" in f.ours and "least squares 15.0 %" in f.ours and f.figures[0].is_file()
+    assert "Decoded by least squares" in found["k_sim"].evidence and "k=1: 15.0 %" in found["k_sim"].evidence
 
 
 def test_quality_and_features_verdicts(tmp_path):
@@ -138,6 +155,10 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
                    "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite",
                    "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "sweep_padding_alone_hasty", "teachers_default"):
         assert needed in names
+    decoding = next(j for j in jobs if j.name == "decoding_default")  # after the models it decodes
+    assert names.index("decoding_default") == names.index("sweep_k_default") + 1
+    assert "eval.mode=mean" in decoding.argv and "+k=1,2,4,8,16,32" in decoding.argv
+    assert f"checkpoint={tmp_path}/5.1/sweep_k_default/seed_${{seed}}/k_${{k}}/checkpoint.pt" in decoding.argv
     sweep = next(j for j in jobs if j.name == "sweep_memory_default")
     assert "train.memory=1,5,10,25,50,100,500" in sweep.argv and "seed=0,2,3" in sweep.command()
     assert not sweep.done
@@ -233,7 +254,7 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     assert "size **smoke**" in page and page.count("| **") == len(findings)
     again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
     statuses = re.findall(r"^\S+\s+(done|ran|failed)\s+\d+ s", again.stdout, re.M)  # one line per job
-    assert again.returncode == 0 and len(statuses) == 24 and set(statuses) == {"done"}, again.stdout[-2000:]
+    assert again.returncode == 0 and len(statuses) == 25 and set(statuses) == {"done"}, again.stdout[-2000:]
 
 
 @pytest.mark.slow
