@@ -55,6 +55,7 @@ class SweepJob:
     curve: list[dict]
     success: dict[str, np.ndarray]  # limit ("12s") -> (R,) bool, the reported mixed starts
     variants: dict[str, dict[str, np.ndarray]]  # variant name -> limit -> (R,) bool
+    wrench: dict | None = None  # results.json's "wrench" (skill_model.evaluation.WrenchStats.summary), if recorded
 
 
 def _read_csv(path: Path) -> list[dict]:
@@ -98,7 +99,7 @@ def load_sweep(sweep_dir: Path, key: str, trained: bool = True) -> list[SweepJob
         jobs.append(SweepJob(ov.get(key, "?"), int(ov.get("seed", results.get("seed", 0)) or 0),
                              float(train["best_eval_loss"]) if train else math.nan,
                              _read_csv(d / "curve.csv") if train else [],
-                             _successes(_read_csv(d / "rollouts.csv")), variants))
+                             _successes(_read_csv(d / "rollouts.csv")), variants, results.get("wrench")))
     return jobs
 
 
@@ -200,6 +201,9 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                     if any(j.variants.get("fixed") for j in all_jobs):
                         f_sim.evidence += " Fixed start: " + _rates_text(
                             {v: _rate(groups[v], short, "fixed") for v in values}, "k") + "."
+                    jerk = _force_change_text(root, family, {v: groups[v] for v in values})
+                    if jerk:
+                        f_sim.evidence += " " + jerk
                     lse = _decoded(root, family)
                     if lse:
                         f_sim.evidence += (" Decoded by least squares instead of sampled (the decoding finding), "
@@ -283,6 +287,23 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
     out.append(check_padding_with_noise(root, family))
     out.append(check_fidelity(root, family))
     return out
+
+
+def _force_change_text(root: Path, family: str, groups: dict[str, list[SweepJob]]) -> str:
+    """How much the applied force changes every 0.1 s (RMS, median over seeds) per setting and for the teachers on
+    the same starts; empty unless every job recorded it."""
+    def change(wrenches: list) -> float | None:
+        values = [w.get("change_rms_force_N") for w in wrenches]
+        return float(np.median(values)) if values and None not in values else None
+
+    per_value = {v: change([j.wrench or {} for j in jobs]) for v, jobs in groups.items()}
+    if not per_value or None in per_value.values():
+        return ""
+    dt = next(j.wrench["dt_s"] for jobs in groups.values() for j in jobs)
+    teachers = change([(_json(p) or {}).get("wrench") or {} for p in
+                       sorted((root / "5.1" / f"teachers_{family}").glob("seed_*/results.json"))])
+    return (f"Applied force, RMS change per {dt:g} s: " + ", ".join(f"{v}: {c:.1f} N" for v, c in per_value.items())
+            + ("" if teachers is None else f"; teachers {teachers:.1f} N") + ".")
 
 
 def _decoded(root: Path, family: str) -> dict[str, list[SweepJob]]:

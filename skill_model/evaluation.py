@@ -44,6 +44,35 @@ class Policy(Protocol):
 
 
 @dataclass
+class WrenchStats:
+    """How hard and how jerkily a policy pushed: sums over each rollout's live frames (before success, stable).
+
+    sum_sq: (n, 6) Σ f_h² of the applied (clipped) wrench [N², N² m²]; frames: (n,) live frames;
+    change_sq: (n, 6) Σ (f_h(t) − f_h(t − dt))² over live instants ``dt`` apart; changes: (n,) their count.
+    """
+
+    sum_sq: np.ndarray
+    frames: np.ndarray
+    change_sq: np.ndarray
+    changes: np.ndarray
+    dt: float
+
+    def summary(self) -> dict:
+        """Pooled over the rollouts: RMS wrench and RMS change per ``dt`` per axis, and the norms of their force and
+        torque parts (N, N m; ``None`` without live frames)."""
+        def rms(sq: np.ndarray, count: np.ndarray) -> np.ndarray | None:
+            total = count.sum()
+            return np.sqrt(sq.sum(0) / total) if total else None
+
+        out = {"dt_s": self.dt}
+        for name, per_axis in (("rms", rms(self.sum_sq, self.frames)), ("change_rms", rms(self.change_sq, self.changes))):
+            out[name] = None if per_axis is None else [float(v) for v in per_axis]
+            out[f"{name}_force_N"] = None if per_axis is None else float(np.linalg.norm(per_axis[:3]))
+            out[f"{name}_torque_Nm"] = None if per_axis is None else float(np.linalg.norm(per_axis[3:]))
+        return out
+
+
+@dataclass
 class EvalResult:
     """Outcome of ``n`` rollouts (numpy arrays, CPU).
 
@@ -52,7 +81,8 @@ class EvalResult:
     unstable: (n,) bool worlds flagged by the simulator (failures); status: (n,) int final simulator status
     (``warp_assembly.sim.Status``); distance_curve: (T, n) m goal distance every ``curve_dt`` s up to the end of the
     rollout (frozen after success); trajectory: (T_rec, W, 7) poses of the first W rollouts every frame
-    (``frame_dt`` s), for the Rerun recording; wall_s: wall-clock time of the closed loop.
+    (``frame_dt`` s), for the Rerun recording; wall_s: wall-clock time of the closed loop; wrench: the applied
+    wrench's size and change every ``curve_dt`` (:class:`WrenchStats`).
     """
 
     starts: np.ndarray
@@ -65,6 +95,7 @@ class EvalResult:
     trajectory: np.ndarray
     frame_dt: float
     wall_s: float
+    wrench: WrenchStats
     limits: tuple[float, ...] = field(default=())
 
     @property
@@ -175,6 +206,7 @@ def evaluate(
     curve = np.zeros((frames // curve_every + 1, n))
     W = min(record_worlds, n)
     traj = np.zeros((frames + 1, W, 7), dtype=np.float32)
+    wrench_sums = np.zeros((4, n, 6))  # Σ f², live frames, Σ Δf², changes (the counts broadcast over the axes)
     t0 = time.perf_counter()
     bar = tqdm(total=n, desc="rollouts", disable=not progress)
     for lo in range(0, n, B):
@@ -186,6 +218,8 @@ def evaluate(
         policy.reset()
         f_h = torch.zeros(B, 6, device=dev)
         done_frame = torch.full((B,), -1, dtype=torch.long, device=dev)  # first success frame
+        sums = torch.zeros(4, B, 6, device=dev)
+        f_before = f_h  # the applied wrench at the last curve instant
         frozen_d = torch.zeros(B, device=dev)
         d_at = {}
         curves = [state.x[:, :3].norm(dim=1)]
@@ -201,6 +235,15 @@ def evaluate(
             f_h = torch.where(done[:, None], 0.0, f_h)
             if clip_wrench:
                 f_h = torch.cat([clip_norm(f_h[:, :3], task.force_limit), clip_norm(f_h[:, 3:], task.torque_limit)], 1)
+            live = (~done & (state.status == 0))[:, None]
+            sums[0] += torch.where(live, f_h * f_h, 0.0)
+            sums[1] += live.float()
+            if k % curve_every == 0:
+                # from the second instant on: the first change is the ramp up from rest
+                changed = live & (k > curve_every)
+                sums[2] += torch.where(changed, (f_h - f_before) ** 2, 0.0)
+                sums[3] += changed.float()
+                f_before = f_h
             state = sim.step(f_h)
             d = state.x[:, :3].norm(dim=1)
             ok = sim.success() & ~done
@@ -232,13 +275,16 @@ def evaluate(
         status[lo:hi] = st
         unstable[lo:hi] = (st != 0) & (df < 0)
         curve[:, lo:hi] = torch.stack(curves)[:, :m].cpu().numpy()
+        wrench_sums[:, lo:hi] = sums[:, :m].cpu().numpy()
         if rec is not None:
             traj[:, lo:min(hi, W)] = torch.stack(rec)[:, : min(hi, W) - lo].cpu().numpy()
         bar.update(m)
     bar.close()
     return EvalResult(starts=starts.cpu().numpy(), time_to_success=tts, final_distance=final, unstable=unstable,
                       status=status, distance_curve=curve, curve_dt=curve_every * frame_dt, trajectory=traj,
-                      frame_dt=frame_dt, wall_s=time.perf_counter() - t0, limits=limits)
+                      frame_dt=frame_dt, wall_s=time.perf_counter() - t0, limits=limits,
+                      wrench=WrenchStats(wrench_sums[0], wrench_sums[1, :, 0], wrench_sums[2], wrench_sums[3, :, 0],
+                                         curve_every * frame_dt))
 
 
 

@@ -188,7 +188,8 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         _write_rollouts(v_result, out_dir / f"rollouts_{v.name}.csv")
         variants[str(v.name)] = {"starts": str(v.get("starts", ev.starts)), "rollouts": v_result.rollouts,
                                  "strength": v_strength, "rollouts_csv": str(out_dir / f"rollouts_{v.name}.csv"),
-                                 "limits": {f"{lim:g}s": v_result.summary(lim) for lim in v_result.limits}}
+                                 "limits": {f"{lim:g}s": v_result.summary(lim) for lim in v_result.limits},
+                                 "wrench": v_result.wrench.summary()}
     rrd = None
     if result.trajectory.shape[1] > 0:
         rrd = record_batch(str(out_dir / "rollouts.rrd"), task, result.trajectory, result.frame_dt)
@@ -209,6 +210,7 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         "hold": getattr(policy, "hold", None),
         "strength": float(ev.strength) if model is not None else None,
         "limits": summaries,
+        "wrench": result.wrench.summary(),
         "variants": variants,
         "train": train_results,
         "rollouts_csv": str(out_dir / "rollouts.csv"),

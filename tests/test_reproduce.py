@@ -47,7 +47,7 @@ def _rollouts_csv(path: Path, success: np.ndarray, limits=("12s", "20s")) -> Non
 
 
 def _fake_job(root: Path, num: int, overrides: dict, loss: float | None, success: np.ndarray, limits=("12s", "20s"),
-              variants: dict | None = None):
+              variants: dict | None = None, wrench: dict | None = None):
     """A finished sweep job; ``loss=None``: an evaluation of a model trained elsewhere (no curve, ``train: null``)."""
     d = root / f"seed_{overrides.get('seed', 0)}" / str(num)
     (d / ".hydra").mkdir(parents=True)
@@ -58,7 +58,7 @@ def _fake_job(root: Path, num: int, overrides: dict, loss: float | None, success
     for name, v_success in (variants or {}).items():
         _rollouts_csv(d / f"rollouts_{name}.csv", v_success, limits)
     train = None if loss is None else {"best_eval_loss": loss}
-    (d / "results.json").write_text(json.dumps({"train": train, "variants": {
+    (d / "results.json").write_text(json.dumps({"train": train, "wrench": wrench, "variants": {
         name: {"rollouts_csv": f"/elsewhere/rollouts_{name}.csv"} for name in (variants or {})}}))
 
 
@@ -82,13 +82,15 @@ def test_decoding_verdict_compares_each_k_both_ways(tmp_path, k4_least_squares, 
     """Section 3.3.5: the k sweep's models sampled (their own evaluation) against the same models decoded by least
     squares (the decoding job, ``+k`` overrides, no training); the k = 1 finding cites the latter."""
     for i, (k, loss, sampled, lse) in enumerate([(1, 4.0, 0.6, 0.15), (4, 1.0, 0.6, k4_least_squares)]):
-        _fake_job(tmp_path / "5.1" / "sweep_k_default", i, {"skill.k": k, "seed": 0}, loss, np.arange(300) < 300 * sampled)
+        _fake_job(tmp_path / "5.1" / "sweep_k_default", i, {"skill.k": k, "seed": 0}, loss, np.arange(300) < 300 * sampled,
+                  wrench={"dt_s": 0.1, "change_rms_force_N": 15.0 / k})
         _fake_job(tmp_path / "5.1" / "decoding_default", i, {"+k": k, "seed": 0}, None, np.arange(300) < 300 * lse)
     found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
     f = found["decoding"]
     assert f.verdict == verdict, f
     assert "k=1: sampled 60.0 %" in f.ours and "least squares 15.0 %" in f.ours and f.figures[0].is_file()
     assert "Decoded by least squares" in found["k_sim"].evidence and "k=1: 15.0 %" in found["k_sim"].evidence
+    assert "RMS change per 0.1 s: 1: 15.0 N, 4: 3.8 N." in found["k_sim"].evidence  # no teachers' job here
 
 
 def test_quality_and_features_verdicts(tmp_path):

@@ -69,6 +69,39 @@ def test_push_down_succeeds_push_up_fails_with_both_limits(peg):
     assert up.summary(1.0)["median_time_s"] is None
 
 
+class Flip:
+    """f_z = ±a, flipping sign every ``period`` frames (an exact square wave for the wrench statistics)."""
+
+    def __init__(self, a: float, period: int):
+        self.a, self.period, self.num_worlds, self.frame = a, period, 1, 0
+
+    def reset(self, mask=None):
+        self.frame = 0
+
+    def act(self, x, x_dot, f_h_prev):
+        f = torch.zeros(1, 6)
+        f[0, 2] = self.a if (self.frame // self.period) % 2 == 0 else -self.a
+        self.frame += 1
+        return f
+
+
+def test_wrench_statistics_measure_size_and_change_over_the_live_frames(peg):
+    starts = fixed_start(peg).expand(1, 7)
+    # a constant push: RMS its size, no change; the frames after success (f_h = 0) do not count
+    push = evaluate(ConstantPush([-20.0]), peg, starts, 3.0).wrench
+    assert 100 < push.frames[0] < 300  # about 1.3 s at 100 Hz, not the 3 s limit
+    stats = push.summary()
+    assert stats["rms"] == pytest.approx([0, 0, 20, 0, 0, 0], abs=1e-4) and stats["change_rms"] == pytest.approx([0] * 6)
+    assert stats["rms_force_N"] == pytest.approx(20.0) and stats["change_rms_torque_Nm"] == 0.0
+    # a square wave flipping every 0.1 s (the curve instants): every change is 2 a
+    flip = evaluate(Flip(5.0, 10), peg, starts, 1.0).wrench.summary()
+    assert flip["dt_s"] == pytest.approx(0.1) and flip["rms_force_N"] == pytest.approx(5.0)
+    assert flip["change_rms"][2] == pytest.approx(10.0) and flip["change_rms_force_N"] == pytest.approx(10.0)
+    # flipping every 0.2 s: of the 9 changes counted in 1 s (the first, the ramp from rest, is not), 4 are 2 a
+    slow = evaluate(Flip(5.0, 20), peg, starts, 1.0).wrench
+    assert slow.changes[0] == 9 and slow.summary()["change_rms_force_N"] == pytest.approx(10 * (4 / 9) ** 0.5)
+
+
 def test_unstable_worlds_are_failures_reported_separately(peg):
     starts = fixed_start(peg).expand(2, 7)
     r = evaluate(ConstantPush([-1.0e4, -60.0]), peg, starts, 1.0, clip_wrench=False)
