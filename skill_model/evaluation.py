@@ -48,23 +48,26 @@ class WrenchStats:
     """How hard and how jerkily a policy pushed: sums over each rollout's live frames (before success, stable).
 
     sum_sq: (n, 6) Σ f_h² of the applied (clipped) wrench [N², N² m²]; frames: (n,) live frames;
-    change_sq: (n, 6) Σ (f_h(t) − f_h(t − dt))² over live instants ``dt`` apart; changes: (n,) their count.
+    change_sq: (n, 6) Σ (f_h(t) − f_h(t − dt))² over live instants ``dt`` apart; changes: (n,) their count;
+    clipped: (n,) live frames whose force or torque the teach-device bound clipped.
     """
 
     sum_sq: np.ndarray
     frames: np.ndarray
     change_sq: np.ndarray
     changes: np.ndarray
+    clipped: np.ndarray
     dt: float
 
     def summary(self) -> dict:
-        """Pooled over the rollouts: RMS wrench and RMS change per ``dt`` per axis, and the norms of their force and
-        torque parts (N, N m; ``None`` without live frames)."""
+        """Pooled over the rollouts: RMS wrench and RMS change per ``dt`` per axis, the norms of their force and
+        torque parts (N, N m; ``None`` without live frames), and the fraction of live frames clipped."""
         def rms(sq: np.ndarray, count: np.ndarray) -> np.ndarray | None:
             total = count.sum()
             return np.sqrt(sq.sum(0) / total) if total else None
 
-        out = {"dt_s": self.dt}
+        frames = self.frames.sum()
+        out = {"dt_s": self.dt, "clipped_fraction": float(self.clipped.sum() / frames) if frames else None}
         for name, per_axis in (("rms", rms(self.sum_sq, self.frames)), ("change_rms", rms(self.change_sq, self.changes))):
             out[name] = None if per_axis is None else [float(v) for v in per_axis]
             out[f"{name}_force_N"] = None if per_axis is None else float(np.linalg.norm(per_axis[:3]))
@@ -206,7 +209,8 @@ def evaluate(
     curve = np.zeros((frames // curve_every + 1, n))
     W = min(record_worlds, n)
     traj = np.zeros((frames + 1, W, 7), dtype=np.float32)
-    wrench_sums = np.zeros((4, n, 6))  # Σ f², live frames, Σ Δf², changes (the counts broadcast over the axes)
+    # Σ f², live frames, Σ Δf², changes, clipped frames (the counts broadcast over the axes)
+    wrench_sums = np.zeros((5, n, 6))
     t0 = time.perf_counter()
     bar = tqdm(total=n, desc="rollouts", disable=not progress)
     for lo in range(0, n, B):
@@ -218,7 +222,7 @@ def evaluate(
         policy.reset()
         f_h = torch.zeros(B, 6, device=dev)
         done_frame = torch.full((B,), -1, dtype=torch.long, device=dev)  # first success frame
-        sums = torch.zeros(4, B, 6, device=dev)
+        sums = torch.zeros(5, B, 6, device=dev)
         f_before = f_h  # the applied wrench at the last curve instant
         frozen_d = torch.zeros(B, device=dev)
         d_at = {}
@@ -233,9 +237,11 @@ def evaluate(
                 sim.flag(policy_status != 0, "nonfinite_input")
             done = done_frame >= 0
             f_h = torch.where(done[:, None], 0.0, f_h)
-            if clip_wrench:
-                f_h = torch.cat([clip_norm(f_h[:, :3], task.force_limit), clip_norm(f_h[:, 3:], task.torque_limit)], 1)
             live = (~done & (state.status == 0))[:, None]
+            if clip_wrench:
+                requested = f_h
+                f_h = torch.cat([clip_norm(f_h[:, :3], task.force_limit), clip_norm(f_h[:, 3:], task.torque_limit)], 1)
+                sums[4] += (live & (f_h != requested).any(dim=1, keepdim=True)).float()
             sums[0] += torch.where(live, f_h * f_h, 0.0)
             sums[1] += live.float()
             if k % curve_every == 0:
@@ -284,7 +290,7 @@ def evaluate(
                       status=status, distance_curve=curve, curve_dt=curve_every * frame_dt, trajectory=traj,
                       frame_dt=frame_dt, wall_s=time.perf_counter() - t0, limits=limits,
                       wrench=WrenchStats(wrench_sums[0], wrench_sums[1, :, 0], wrench_sums[2], wrench_sums[3, :, 0],
-                                         curve_every * frame_dt))
+                                         wrench_sums[4, :, 0], curve_every * frame_dt))
 
 
 

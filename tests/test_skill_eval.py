@@ -93,6 +93,9 @@ def test_wrench_statistics_measure_size_and_change_over_the_live_frames(peg):
     stats = push.summary()
     assert stats["rms"] == pytest.approx([0, 0, 20, 0, 0, 0], abs=1e-4) and stats["change_rms"] == pytest.approx([0] * 6)
     assert stats["rms_force_N"] == pytest.approx(20.0) and stats["change_rms_torque_Nm"] == 0.0
+    assert stats["clipped_fraction"] == 0.0  # within the 34 N bound
+    over = evaluate(ConstantPush([-60.0]), peg, starts, 3.0).wrench.summary()
+    assert over["clipped_fraction"] == 1.0 and over["rms_force_N"] == pytest.approx(peg.force_limit)
     # a square wave flipping every 0.1 s (the curve instants): every change is 2 a
     flip = evaluate(Flip(5.0, 10), peg, starts, 1.0).wrench.summary()
     assert flip["dt_s"] == pytest.approx(0.1) and flip["rms_force_N"] == pytest.approx(5.0)
