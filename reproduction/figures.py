@@ -17,7 +17,8 @@ def plot_sweep_summary(title: str, label: str, values: Sequence[str], curves: di
 
     Bottom: success rate per value with its 95 % interval, one marker per evaluation (``rates[evaluation][value]``,
     e.g. ``"12s"``, ``"20s"``, ``"fixed 12s"``). ``curves[value]`` holds one curve (rows with ``iteration`` and
-    ``eval_loss``) per training seed; with no curves at all only the bottom panel is drawn. Written atomically as PNG; returns ``path``.
+    ``eval_loss``) per training seed; with no curves at all only the bottom panel is drawn. Written atomically as
+    PNG; returns ``path``.
     """
     plt = pyplot()
     trained = any(c for runs in curves.values() for c in runs)
