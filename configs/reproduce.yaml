@@ -55,7 +55,8 @@ sizes:
     skill: {}
     eval: {rollouts: 500, batch: 500, time_limits: [12.0, 20.0], record_worlds: 0,
            variants: [{name: fixed, starts: fixed, rollouts: 30}, {name: strength_1, strength: 1.0}]}
-    sweeps: {k: [1, 2, 4, 8, 16, 32], memory: [1, 5, 10, 25, 50, 100, 500], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
+    # memory: steps of the skill's stride (10 frames): 0.1-10 s; N = 500 would need a 50 s demonstration (the longest is 46 s)
+    sweeps: {k: [1, 2, 4, 8, 16, 32], memory: [1, 5, 10, 25, 50, 100], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
              quality: [q0_q1, q1_q2, q2_q3, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn, gru_mdn],
              wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25], padding_alone: [25]}
     studies: full

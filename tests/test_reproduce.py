@@ -162,17 +162,17 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert "eval.mode=mean" in decoding.argv and "+k=1,2,4,8,16,32" in decoding.argv
     assert f"checkpoint={tmp_path}/5.1/sweep_k_default/seed_${{seed}}/k_${{k}}/checkpoint.pt" in decoding.argv
     sweep = next(j for j in jobs if j.name == "sweep_memory_default")
-    assert "train.memory=1,5,10,25,50,100,500" in sweep.argv and "seed=0,2,3" in sweep.command()
+    assert "train.memory=1,5,10,25,50,100" in sweep.argv and "seed=0,2,3" in sweep.command()
     assert not sweep.done
     sweep.out.mkdir(parents=True)
     (sweep.out / "sweep.csv").write_text("job\n")
     assert not sweep.done  # gathered, but no job has run
-    for memory in (1, 5, 10, 25, 50, 100, 500):  # seed 0 finished, seeds 2 and 3 not yet: only they run
+    for memory in (1, 5, 10, 25, 50, 100):  # seed 0 finished, seeds 2 and 3 not yet: only they run
         (sweep.job_dir(0, f"memory_{memory}")).mkdir(parents=True)
         (sweep.job_dir(0, f"memory_{memory}") / "results.json").write_text("{}")
     assert not sweep.done and "seed=2,3" in sweep.command()
     for seed in (2, 3):
-        for memory in (1, 5, 10, 25, 50, 100, 500):
+        for memory in (1, 5, 10, 25, 50, 100):
             sweep.job_dir(seed, f"memory_{memory}").mkdir(parents=True)
             (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text("{}")
     assert sweep.done  # a relaunch skips it
