@@ -159,11 +159,11 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         jobs.append(Job(f"analyze_{family}", "data", "Fig. 3.9", (
             "scripts/analyze_dataset.py", f"dataset={dataset_path(out, family)}", "mask=train",
             *_overrides("", size.get("analysis") or {}), f"hydra.run.dir={job_out}"), job_out))
-    sizing = [*_overrides("train", size["train"]), *_overrides("skill", size.get("skill") or {}),
-              *_overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"})]
+    # the size's evaluation: without its variants for the teachers, with them for every skill
+    eval_plain = _overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"})
     variants = size["eval"].get("variants") or []
-    if variants:
-        sizing.append("eval.variants=" + _hydra_value(list(variants)))
+    evaluation = [*eval_plain, *(["eval.variants=" + _hydra_value(list(variants))] if variants else [])]
+    sizing = [*_overrides("train", size["train"]), *_overrides("skill", size.get("skill") or {}), *evaluation]
     launch = [f"hydra/launcher={launcher}"]
     if launcher == "joblib":
         launch.append(f"hydra.launcher.n_jobs={n_jobs}")
@@ -180,12 +180,12 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                 "hydra.sweep.subdir=seed_${seed}/" + f"{name}_{value}"), sweep_dir, marker="sweep.csv",
                 seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values)))
             if name == "k":
-                jobs.append(_decoding_job(out, family, sweep_dir, values, seeds, size["eval"], threads, launch))
+                jobs.append(_decoding_job(out, family, sweep_dir, values, seeds, evaluation, threads, launch))
         # the imitation-fidelity baseline: the demonstrators themselves on each training seed's starts
         job_out = out / "5.1" / f"teachers_{family}"
         jobs.append(SeededMultirun(f"teachers_{family}", "5.1", "ours (fidelity)", (
             "scripts/eval_skill.py", "--multirun", "policy=teachers", f"operator={family}", f"threads={threads}",
-            *_overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"}), *common,
+            *eval_plain, *common,
             f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"), job_out, seeds=seeds))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""
     for name, figure in STUDIES.items():
@@ -206,17 +206,14 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
     return jobs
 
 
-def _decoding_job(out: Path, family: str, sweep_dir: Path, ks: Sequence, seeds: tuple[int, ...], ev: Mapping,
-                  threads: int, launch: list[str]) -> SeededMultirun:
+def _decoding_job(out: Path, family: str, sweep_dir: Path, ks: Sequence, seeds: tuple[int, ...],
+                  evaluation: list[str], threads: int, launch: list[str]) -> SeededMultirun:
     """Section 3.3.5: the k sweep's models decoded by the least-squares estimate (``eval.mode=mean``) instead of
-    sampling, on the same starts (the same seeds) and with the same evaluations, one job per model."""
+    sampling, on the same starts (the same seeds) and with the same ``evaluation`` overrides, one job per model."""
     job_out = out / "5.1" / f"decoding_{family}"
-    evaluation = [*_overrides("eval", {k: v for k, v in ev.items() if k != "variants"}), "eval.mode=mean"]
-    if ev.get("variants"):
-        evaluation.append("eval.variants=" + _hydra_value(list(ev["variants"])))
     return SeededMultirun(f"decoding_{family}", "5.1", "section 3.3.5", (
         "scripts/eval_skill.py", "--multirun", f"checkpoint={sweep_dir}/seed_${{seed}}/k_${{k}}/checkpoint.pt",
-        f"+k={_sweep_values(ks)}", f"threads={threads}", *evaluation, "progress=false", *launch,
+        f"+k={_sweep_values(ks)}", f"threads={threads}", *evaluation, "eval.mode=mean", "progress=false", *launch,
         f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}/k_${k}"), job_out,
         seeds=seeds, leaves=tuple(f"k_{k}" for k in ks))
 
