@@ -147,6 +147,7 @@ ARGPARSE_SMOKE = {
     "bench_fdcc_control.py": {"--repeats": ["1"]},
     "bench_train.py": {"--repeats": ["1"], "--plateau-iterations": ["40"], "--budget": ["3000"], "--memory": ["5"],
                       "--batch-size": ["16"]},
+    "bench_skill_eval.py": {"--worlds": ["4"], "--seconds": ["0.05"], "--repeats": ["1"], "--loop-worlds": ["1"]},
     "bench_skill_controller.py": {"--arms": ["4"], "--cycles": ["5"], "--repeats": ["1"], "--loop-arms": ["1"]},
     "bench_mesh_sdf.py": {"--voxel": ["2e-4"], "--points": ["2000"], "--repeats": ["1"], "--build-repeats": ["1"]},
     "fuzz_sim.py": {"--worlds": ["16"], "--frames": ["3"], "--tasks": ["peg_in_hole"], "--rounds": ["1"]},
