@@ -2,8 +2,8 @@
 # Every job writes into out/<section>/<name>; a relaunch with the same size skips the finished ones.
 size: smoke
 out: ${hydra:run.dir}                # outputs/reproduce/<size>: fixed (not timestamped) so that a relaunch resumes
-docs: null                           # also write results.md and its figures here (e.g. docs: docs)
-only: null                           # run only these jobs, e.g. [sweep_k_default, fig5_15_waypoints]
+docs: null                           # also write the size's docs_page and its figures here (e.g. docs: docs)
+only: null                           # run only these jobs, e.g. [sweep_k_default, fig5_15_waypoints]; [] none (the page only)
 launcher: joblib                     # Hydra launcher of the 5.1 sweeps: joblib | submitit_local | submitit_slurm | ray
 n_jobs: 2                            # joblib: sweep jobs side by side
 threads: 1                           # torch threads per job
@@ -13,6 +13,7 @@ progress: true
 sizes:
   smoke:
     description: "minutes on 2 cores; a test of the pipeline, its numbers mean nothing (a few iterations and rollouts)."
+    docs_page: results_smoke.md             # with docs=DIR: DIR/results_smoke.md, figures in DIR/figures/results_smoke/
     demos: {default: 24}
     record: {num_worlds: 24, num_operators: 4, max_duration_s: 30}
     analysis: {modes_queries: 20, modes_neighbours: 6}   # scripts/analyze_dataset.py overrides (defaults: 400, 40)
@@ -30,6 +31,7 @@ sizes:
     controller: {trials: 2, batch: 2, time_limit: 0.2}
   reduced:
     description: "three training seeds (0, 2, 3), 300 demonstrations per operator family (default, hasty), 5000 iterations, 200 mixed starts per seed: trends, not the thesis' numbers."
+    docs_page: results.md             # with docs=DIR: DIR/results.md, figures in DIR/figures/results/
     demos: {default: 300, hasty: 300}
     record: {num_worlds: 300, num_operators: 12, max_duration_s: 60}
     sweep_families: [default, hasty]
@@ -47,6 +49,7 @@ sizes:
     controller: {trials: 200, batch: 200, time_limit: {toy_brick: 20.0, satellite: 60.0}}
   full:
     description: "the issue's full size: 1000 demonstrations per operator family, 20 000 iterations (patience 8), 3 training seeds, 500 mixed starts plus 30 from the fixed start, 1000 controller trials."
+    docs_page: results_full.md             # with docs=DIR: DIR/results_full.md, figures in DIR/figures/results_full/
     demos: {default: 1000, hasty: 1000}
     record: {num_worlds: 512, num_operators: 12, max_duration_s: 60}
     sweep_families: [default, hasty]

@@ -24,7 +24,8 @@ RECORD_FILE = "reproduce_job.json"
 
 @dataclass
 class Outcome:
-    """What happened to one job: ``status`` is done (already there), ran, or failed (see ``log``)."""
+    """What happened to one job: ``status`` is done (already there), ran, failed (see ``log``), or pending (not
+    run this time, not done)."""
 
     job: Job
     status: str

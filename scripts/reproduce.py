@@ -2,12 +2,14 @@
 
     python scripts/reproduce.py                          # size=smoke: minutes, tests the pipeline
     python scripts/reproduce.py size=reduced docs=docs   # trends; writes docs/results.md + docs/figures/results/
+    python scripts/reproduce.py size=full docs=docs only=[]   # no jobs: the page of what is there (docs/results_full.md)
     python scripts/reproduce.py size=full launcher=submitit_slurm   # the issue's full size, on a cluster
 
 Jobs (``reproduction/plan.py``): the toy-brick demonstrations, the section-5.1 sweeps (Hydra multiruns,
 ``launcher`` picks joblib, submitit or ray), the section-5.2 studies and experiments and the section-5.3
 skill controllers, each into ``out/<section>/<name>``; a relaunch skips finished jobs. Writes
-``out/results.md`` (and ``docs/results.md`` with ``docs=docs``), ``out/findings.json`` and the logs; the
+``out/results.md`` (and, with ``docs=docs``, the size's ``docs_page`` in ``docs/`` with its figures in
+``docs/figures/<page name>/``), ``out/findings.json`` and the logs; the
 last stdout line is one JSON object {"size", "findings", "verdicts", "failed", "wall_s"}.
 """
 
@@ -27,7 +29,7 @@ from assembly_common.results import write_json
 from reproduction.findings import all_findings
 from reproduction.plan import make_plan
 from reproduction.report import write_report
-from reproduction.runner import run_jobs
+from reproduction.runner import Outcome, run_jobs
 
 
 @hydra.main(config_path="../configs", config_name="reproduce", version_base=None)
@@ -37,23 +39,29 @@ def main(cfg: DictConfig) -> None:
         raise ValueError(f"size must be one of {list(cfg.sizes)}, got {cfg.size!r}")
     size = OmegaConf.to_container(cfg.sizes[cfg.size], resolve=True)
     out = Path(to_absolute_path(str(cfg.out)))
-    jobs = make_plan(size, out, launcher=str(cfg.launcher), n_jobs=int(cfg.n_jobs), threads=int(cfg.threads))
-    if cfg.only:
-        names = {j.name for j in jobs}
+    plan = make_plan(size, out, launcher=str(cfg.launcher), n_jobs=int(cfg.n_jobs), threads=int(cfg.threads))
+    jobs = plan
+    if cfg.only is not None:  # [] runs nothing: the page is written from the jobs already there
+        names = {j.name for j in plan}
         unknown = set(cfg.only) - names
         if unknown:
             raise ValueError(f"only: no jobs {sorted(unknown)}; the plan has {sorted(names)}")
-        jobs = [j for j in jobs if j.name in set(cfg.only)]
-    outcomes = run_jobs(jobs, out / "logs", limit_s=float(size["eval"]["time_limits"][0]), progress=bool(cfg.progress),
-                        parallel_sweeps=int(cfg.parallel_sweeps))
+        jobs = [j for j in plan if j.name in set(cfg.only)]
+    ran = run_jobs(jobs, out / "logs", limit_s=float(size["eval"]["time_limits"][0]), progress=bool(cfg.progress),
+                   parallel_sweeps=int(cfg.parallel_sweeps))
+    # the page lists every job of the size: those left out by `only` as done or pending
+    by_name = {o.job.name: o for o in ran}
+    outcomes = [by_name.get(j.name) or Outcome(j, "done" if j.done else "pending", 0.0, out / "logs" / f"{j.name}.log")
+                for j in plan]
     findings = all_findings(out, size["sweep_families"])
     command = " ".join(["python scripts/reproduce.py", *sys.argv[1:]])
     wall = time.perf_counter() - t0
     pages = [write_report(findings, outcomes, out / "results.md", cfg.size, size, command, wall_s=wall)]
     if cfg.docs:
         docs = Path(to_absolute_path(str(cfg.docs)))
-        pages.append(write_report(findings, outcomes, docs / "results.md", cfg.size, size, command,
-                                  figures_dir=docs / "figures" / "results", wall_s=wall))
+        page = Path(size.get("docs_page", "results.md"))
+        pages.append(write_report(findings, outcomes, docs / page, cfg.size, size, command,
+                                  figures_dir=docs / "figures" / page.stem, wall_s=wall))
     write_json(out / "findings.json", [{**asdict(f), "figures": [str(p) for p in f.figures]} for f in findings])
     failed = [o.job.name for o in outcomes if o.status == "failed"]
     verdicts = {v: sum(f.verdict == v for f in findings) for v in sorted({f.verdict for f in findings})}

@@ -257,6 +257,28 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
     statuses = re.findall(r"^\S+\s+(done|ran|failed)\s+\d+ s", again.stdout, re.M)  # one line per job
     assert again.returncode == 0 and len(statuses) == 25 and set(statuses) == {"done"}, again.stdout[-2000:]
+    docs = tmp_path / "docs"  # only=[]: no job at all, the size's page from what is there
+    page_only = _reproduce([f"hydra.run.dir={out}", "progress=false", "only=[]", f"docs={docs}"], tmp_path)
+    assert page_only.returncode == 0, page_only.stdout[-2000:] + page_only.stderr[-2000:]
+    statuses = re.findall(r"^\S+\s+(done|ran|failed|pending)\s+\d+ s", page_only.stdout, re.M)
+    assert len(statuses) == 25 and set(statuses) == {"done"}, page_only.stdout[-2000:]
+    docs_page = (docs / "results_smoke.md").read_text()
+    assert docs_page.count("| **") == len(findings) and "(figures/results_smoke/" in docs_page
+    assert list((docs / "figures" / "results_smoke").glob("*.png"))
+
+
+def test_only_none_writes_the_page_of_an_unrun_size_with_every_job_pending(tmp_path):
+    """only=[] starts no job: every job of the plan is listed as pending and every finding as not run."""
+    out, docs = tmp_path / "empty", tmp_path / "docs"
+    proc = _reproduce([f"hydra.run.dir={out}", "progress=false", "only=[]", f"docs={docs}"], tmp_path)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    statuses = re.findall(r"^\S+\s+(done|ran|failed|pending)\s+\d+ s", proc.stdout, re.M)
+    assert len(statuses) == 25 and set(statuses) == {"pending"}
+    assert not (out / "data").exists()  # nothing ran
+    page = (docs / "results_smoke.md").read_text()
+    findings = json.loads((out / "findings.json").read_text())
+    assert {f["verdict"] for f in findings} == {"not run"} and page.count("| **not run** |") == len(findings)
+    assert page.count("| pending |") == 25
 
 
 @pytest.mark.slow
