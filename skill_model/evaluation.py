@@ -4,7 +4,8 @@ The skill's wrench ``f_h`` drives ``AssemblySim`` at its frame rate (100 Hz): ev
 the pose ``x``, twist ``x_dot`` and the wrench applied in the previous frame, exactly as during
 demonstration with the teach device. A rollout succeeds when ``sim.success()`` holds (goal distance
 ``||x|| <= 0.5 mm``, orientation within tolerance, stable) within the time limit; its time to success is
-the first such frame, and its result is frozen there (the world keeps being stepped with ``f_h = 0``).
+the first such frame, and its world is parked there (``AssemblySim.flag(..., "parked")``: frozen, no more
+simulation; its status is reported as ``ok``).
 Worlds the simulator flags unstable are failures, reported separately with their reason. One run to the
 longest limit gives every shorter limit (12 s and 20 s in the thesis).
 """
@@ -24,7 +25,7 @@ from tqdm import tqdm
 from assembly_common.batch import clip_norm
 from assembly_common.plotting import pyplot, save_figure
 from warp_assembly.sim import AssemblySim
-from warp_assembly.sim.status import status_name
+from warp_assembly.sim.status import Status, status_name
 from warp_assembly.tasks.base import AssemblyTask
 
 # the thesis' fixed start of Fig. 5.3 / 5.4 for the toy brick: behind and above the pocket, level
@@ -253,6 +254,7 @@ def evaluate(
             state = sim.step(f_h)
             d = state.x[:, :3].norm(dim=1)
             ok = sim.success() & ~done
+            sim.flag(ok, "parked")  # a finished rollout costs no more simulation (its result is frozen anyway)
             done_frame = torch.where(ok, k, done_frame)
             frozen_d = torch.where(ok, d, frozen_d)
             done = done_frame >= 0
@@ -278,6 +280,7 @@ def evaluate(
         for lim in limits:
             final[lim][lo:hi] = d_at[lim][:m].cpu().numpy()
         st = state.status[:m].cpu().numpy()
+        st = np.where(st == Status.PARKED, Status.OK, st)  # parked by this loop at success, not a failure
         status[lo:hi] = st
         unstable[lo:hi] = (st != 0) & (df < 0)
         curve[:, lo:hi] = torch.stack(curves)[:, :m].cpu().numpy()

@@ -53,6 +53,11 @@ def test_push_down_succeeds_push_up_fails_with_both_limits(peg):
     # the result is frozen at success: the curve ends at the distance recorded at the success frame
     np.testing.assert_allclose(down.distance_curve[-1], down.final_distance[1.0])
     assert down.distance_curve.shape == (11, 3) and down.trajectory.shape == (101, 2, 7)
+    # parked at success: the pose stays where it succeeded (no more simulation), reported ok, not unstable
+    first = int(round(down.time_to_success[0] / down.frame_dt))
+    np.testing.assert_array_equal(down.trajectory[first:], np.broadcast_to(down.trajectory[first], down.trajectory[first:].shape))
+    assert not np.array_equal(down.trajectory[first - 1], down.trajectory[first])  # it moved until then
+    assert (down.status == 0).all()
     np.testing.assert_allclose(down.trajectory[0], starts[:2].numpy(), atol=1e-6)
     # the padded last batch (one real start) gives what the full batch gave
     np.testing.assert_allclose(down.time_to_success, down.time_to_success[0])
