@@ -187,7 +187,8 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         _, v_result = _rollouts(cfg, model, task, v_starts, v_strength, 0)
         _write_rollouts(v_result, out_dir / f"rollouts_{v.name}.csv")
         variants[str(v.name)] = {"starts": str(v.get("starts", ev.starts)), "rollouts": v_result.rollouts,
-                                 "strength": v_strength, "rollouts_csv": str(out_dir / f"rollouts_{v.name}.csv"),
+                                 "strength": v_strength, "wall_s": v_result.wall_s,
+                                 "rollouts_csv": str(out_dir / f"rollouts_{v.name}.csv"),
                                  "limits": {f"{lim:g}s": v_result.summary(lim) for lim in v_result.limits},
                                  "wrench": v_result.wrench.summary()}
     rrd = None
