@@ -7,7 +7,8 @@ reproduction folder and returns :class:`Finding` s: the thesis' statement, ours 
 - ``holds``: every part of the statement is supported (intervals separated where it claims a difference),
 - ``partly``: some parts are, ``does not``: none is,
 - ``inconclusive``: nothing succeeded at this size, so success comparisons say nothing,
-- ``not run``: the job's files are missing (or it failed).
+- ``not run``: the job's files are missing (or it failed), or one of the jobs it reads is unfinished — a sweep
+  stopped half-way would give a verdict on fewer seeds or settings than the size's.
 
 The rule behind every verdict is written next to it in ``evidence``.
 """
@@ -18,7 +19,7 @@ import csv
 import json
 import math
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,6 +44,7 @@ class Finding:
     verdict: str = "not run"
     evidence: str = ""
     figures: list[Path] = field(default_factory=list)
+    jobs: tuple[str, ...] = ()  # the plan's jobs whose files decide the verdict (reproduction/plan.py's names)
 
 
 @dataclass
@@ -169,6 +171,7 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
     tag = f" ({family} operators)"
     for name, (key, figure) in SWEEPS.items():
         sweep_dir = root / "5.1" / f"sweep_{name}_{family}"
+        job = (sweep_dir.name,)
         groups = _by_value(load_sweep(sweep_dir, key)) if sweep_dir.is_dir() else {}
         values = _order(list(groups), key)
         loss = {v: _loss(groups[v]) for v in values}
@@ -177,9 +180,10 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
         png = [_summary_figure(sweep_dir, f"{figure}: {name} sweep{tag}", key, values, groups)] if all_jobs else []
         if name == "k":
             f_loss = Finding(f"k_loss:{family}", "5.1.3", figure, "More mixture components lower the held-out loss, "
-                             "saturating after k = 8 (k = 1, 2 with 50·10³, 30·10³ parameters, the rest 15·10³)" + tag)
+                             "saturating after k = 8 (k = 1, 2 with 50·10³, 30·10³ parameters, the rest 15·10³)" + tag,
+                             jobs=job)
             f_sim = Finding(f"k_sim:{family}", "5.1.3", figure, "k = 1 cannot assemble; only k > 1 succeed; k = 4 "
-                            "performs best (12 s, 20 rollouts from the fixed start)" + tag)
+                            "performs best (12 s, 20 rollouts from the fixed start)" + tag, jobs=job)
             if len(values) >= 2:
                 upto8 = [v for v in values if float(v) <= 8]
                 rho = spearman([float(v) for v in upto8], [loss[v] for v in upto8])
@@ -213,9 +217,9 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out += [f_loss, f_sim]
         elif name == "memory":
             f_loss = Finding(f"memory_loss:{family}", "5.1.4", figure,
-                             "Longer sequence memory N lowers the held-out loss; N = 500 lowest" + tag)
+                             "Longer sequence memory N lowers the held-out loss; N = 500 lowest" + tag, jobs=job)
             f_sim = Finding(f"memory_sim:{family}", "5.1.4", figure, "A minimal memory is needed to succeed; N = 500 "
-                            "performs best (12 s, 20 rollouts from the fixed start)" + tag)
+                            "performs best (12 s, 20 rollouts from the fixed start)" + tag, jobs=job)
             if len(values) >= 2:
                 rho = spearman([float(v) for v in values], [loss[v] for v in values])
                 lowest = min(values, key=lambda v: loss[v])
@@ -233,9 +237,9 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out += [f_loss, f_sim]
         elif name == "features":
             f_loss = Finding(f"features_loss:{family}", "5.1.5", figure, "With f_h in the input the held-out loss is "
-                             "far lower; x, ẋ and x+ẋ are alike" + tag)
+                             "far lower; x, ẋ and x+ẋ are alike" + tag, jobs=job)
             f_sim = Finding(f"features_sim:{family}", "5.1.5", figure, "x alone is a good input, ẋ alone succeeds in "
-                            "56 %, x,ẋ,f_h is the most robust (20 s, 30 mixed starts)" + tag)
+                            "56 %, x,ẋ,f_h is the most robust (20 s, 30 mixed starts)" + tag, jobs=job)
             full = "x,x_dot,f_h"
             if full in loss and len(values) >= 2:
                 others = [loss[v] for v in values if v != full]
@@ -257,7 +261,8 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out += [f_loss, f_sim]
         elif name == "quality":
             f_sim = Finding(f"quality_sim:{family}", "5.1.6", figure, "All demonstrations give the best skill; Q1→Q2 "
-                            "(25 % of the data) is about as good; Q3→∞ is degraded (12 s, 30 fixed-start trials)" + tag)
+                            "(25 % of the data) is about as good; Q3→∞ is degraded (12 s, 30 fixed-start trials)" + tag,
+                            jobs=job)
             if "train" in values and len(values) >= 2:
                 short, _ = _limits(all_jobs)
                 rates = {v: _rate(groups[v], short) for v in values}
@@ -270,7 +275,8 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out.append(f_sim)
         elif name == "baselines":
             f_sim = Finding(f"baselines_sim:{family}", "3.3 / 5.1", figure, "A distribution (MDN) is needed, a mean-"
-                            "squared-error head cannot represent the strategies; sequence memory (LSTM) is needed" + tag)
+                            "squared-error head cannot represent the strategies; sequence memory (LSTM) is needed" + tag,
+                            jobs=job)
             if "lstm_mdn" in values and len(values) >= 2:
                 _, long = _limits(all_jobs)
                 rates = {v: _rate(groups[v], long) for v in values}
@@ -317,7 +323,7 @@ def check_decoding(root: Path, family: str) -> Finding:
     ways on the same starts (the sweep's own evaluation and the ``decoding_<family>`` job)."""
     f = Finding(f"decoding:{family}", "3.3.5", "section 3.3.5", "A least-squares estimate of the mixture averages "
                 "the strategies and loses them; the skill must sample, and the randomness also breaks deadlocks "
-                f"({family} operators)")
+                f"({family} operators)", jobs=(f"sweep_k_{family}", f"decoding_{family}"))
     sweep_dir = root / "5.1" / f"sweep_k_{family}"
     sampled = _by_value(load_sweep(sweep_dir, "skill.k")) if sweep_dir.is_dir() else {}
     lse = _decoded(root, family)
@@ -364,7 +370,7 @@ def check_modes(root: Path, family: str) -> Finding:
     """
     f = Finding(f"modes:{family}", "3.2.4", "Fig. 3.9", "The demonstrations are ambiguous: from the same situation "
                 "people apply different wrenches, which a skill must represent as a distribution (k > 1, Fig. 5.4) "
-                f"({family} operators)")
+                f"({family} operators)", jobs=(f"analyze_{family}",))
     d = root / "data" / f"analysis_{family}"
     results = _json(d / "results.json")
     modes = (results or {}).get("force_modes")
@@ -393,7 +399,8 @@ def check_modes(root: Path, family: str) -> Finding:
 def check_fidelity(root: Path, family: str) -> Finding:
     """The default skill (k = 4 of the k sweep) at strength 1.0 against its own teachers on the same starts."""
     f = Finding(f"fidelity:{family}", "5.1", "—", "(a check of ours) the skill at strength 1.0 is as fast as its "
-                f"teachers: success within the longest limit, skill vs the demonstrators on the same starts ({family})")
+                f"teachers: success within the longest limit, skill vs the demonstrators on the same starts ({family})",
+                jobs=(f"sweep_k_{family}", f"teachers_{family}"))
     jobs = [j for j in load_sweep(root / "5.1" / f"sweep_k_{family}", "skill.k") if j.value == "4"] \
         if (root / "5.1" / f"sweep_k_{family}").is_dir() else []
     teachers = teachers_rates(root, family)
@@ -412,7 +419,8 @@ def check_wrench_noise(root: Path, family: str, values: list[str], groups: dict[
     """Beyond the thesis: training noise on the fed-back wrench, judged at strength 1.0 against the teachers."""
     f = Finding(f"wrench_noise:{family}", "5.1", "ours (fidelity)", "(ours, beyond the thesis) noise on the fed-back "
                 "wrench input in training makes the skill at strength 1.0 as fast as its teachers, where the "
-                f"thesis' recipe (noise 0) is slower ({family} operators)", figures=png)
+                f"thesis' recipe (noise 0) is slower ({family} operators)", figures=png,
+                jobs=(f"sweep_wrench_noise_{family}", f"teachers_{family}"))
     return _against_baseline_and_teachers(f, root, family, values, groups, "0.0", "noise")
 
 
@@ -421,7 +429,7 @@ def check_start_padding(root: Path, family: str, values: list[str], groups: dict
     f = Finding(f"start_padding:{family}", "5.1", "ours (fidelity)", "(ours, beyond the thesis) padding the demos' "
                 "starts with rest rows (`skill.start_padding` 25), with noise 2.0 on the fed-back wrench, makes the "
                 "skill at strength 1.0 as fast as its teachers, where the noise alone (padding 0) is slower "
-                f"({family} operators)", figures=png)
+                f"({family} operators)", figures=png, jobs=(f"sweep_start_padding_{family}", f"teachers_{family}"))
     return _against_baseline_and_teachers(f, root, family, values, groups, "0", "padding")
 
 
@@ -431,7 +439,8 @@ def check_padding_with_noise(root: Path, family: str) -> Finding:
     (noise 2) and padding_alone (noise 0) sweeps."""
     f = Finding(f"padding_with_noise:{family}", "5.1", "ours (fidelity)", "(ours, beyond the thesis) the padded "
                 "starts and the noise on the fed-back wrench need each other: with both the skill at strength 1.0 is "
-                f"faster than with either alone ({family} operators)")
+                f"faster than with either alone ({family} operators)",
+                jobs=tuple(f"sweep_{s}_{family}" for s in ("wrench_noise", "padding_alone", "start_padding")))
     cells = {}
     for sweep, key, value, cell in (("wrench_noise", "train.wrench_input_noise", "0.0", "neither"),
                                     ("wrench_noise", "train.wrench_input_noise", "2.0", "noise alone"),
@@ -618,12 +627,12 @@ def check_fdcc(root: Path) -> list[Finding]:
     pngs = {n: sorted((root / "5.2" / n).glob("*.png")) for n in [*STUDIES, *EXPERIMENTS]}
 
     for name, section, thesis, check, rule in STUDY_FINDINGS:
-        f = Finding(name, section, STUDIES[name], thesis, figures=pngs[name])
+        f = Finding(name, section, STUDIES[name], thesis, figures=pngs[name], jobs=(name,))
         _per_robot(f, res[name], check, rule)
         out.append(f)
 
     for name, section, thesis, check, rule in EXPERIMENT_FINDINGS:
-        f = Finding(name, section, EXPERIMENTS[name], thesis, figures=pngs[name])
+        f = Finding(name, section, EXPERIMENTS[name], thesis, figures=pngs[name], jobs=(name,))
         if res[name]:
             got = check(res[name])
             if isinstance(got, str):
@@ -643,10 +652,10 @@ def check_controllers(root: Path) -> list[Finding]:
         r = _json(job / "results.json")
         if name == "satellite":
             f = Finding("controller_satellite", "5.3.1", figure, "The satellite skill on the robot: 75 % of 100 trials "
-                        "with goal errors up to 5 cm and 10°")
+                        "with goal errors up to 5 cm and 10°", jobs=(f"controller_{name}",))
         else:
             f = Finding("controller_toy_brick", "5.3.2", figure, "The toy skill assembles on the robot, slowed down in "
-                        "time and intensity for contact stability (qualitative)")
+                        "time and intensity for contact stability (qualitative)", jobs=(f"controller_{name}",))
         if r:
             rows = _read_csv(job / "trials.csv")
             success = np.array([math.isfinite(float(x["time_to_success_s"])) for x in rows])
@@ -665,9 +674,22 @@ def check_controllers(root: Path) -> list[Finding]:
     return out
 
 
-def all_findings(root: Path, families: Sequence[str]) -> list[Finding]:
-    """Every finding of chapter 5 for a reproduction folder, in thesis order."""
+def withhold_unfinished(f: Finding, unfinished: Collection[str]) -> Finding:
+    """``f`` itself, or a "not run" copy without numbers or figures when a job it reads is in ``unfinished``."""
+    waiting = [j for j in f.jobs if j in unfinished]
+    if not waiting:
+        return f
+    return Finding(f.key, f.section, f.figure, f.thesis, evidence=f"{', '.join(waiting)} not finished: no verdict "
+                   "from part of a sweep (fewer seeds or settings than the size's).", jobs=f.jobs)
+
+
+def all_findings(root: Path, families: Sequence[str], unfinished: Collection[str] = ()) -> list[Finding]:
+    """Every finding of chapter 5 for a reproduction folder, in thesis order.
+
+    ``unfinished``: names of the plan's jobs not done (:attr:`reproduction.plan.Job.done` false); the findings
+    that read any of them are reported "not run" (:func:`withhold_unfinished`).
+    """
     out = []
     for family in families:
         out += [check_modes(root, family), *check_sweeps(root, family)]
-    return out + check_fdcc(root) + check_controllers(root)
+    return [withhold_unfinished(f, unfinished) for f in out + check_fdcc(root) + check_controllers(root)]

@@ -8,6 +8,7 @@ command lines are the documented ones with the size's overrides. Every job write
 
 from __future__ import annotations
 
+import json
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -95,6 +96,20 @@ class SeededMultirun(Job):
 
     def has_work(self) -> bool:
         return bool(self.pending_seeds())  # every model there: only the gather is left, if any
+
+    def model_seconds(self) -> list[float]:
+        """Seconds each finished model took to train and evaluate, from its ``results.json`` (training, the
+        reported evaluation and every variant; start-up not counted). Unlike the runner's record this survives a
+        killed run, and it is what a cluster with one model per node would spend per node."""
+        out = []
+        for seed in self.seeds:
+            for leaf in self.leaves:
+                path = self.job_dir(seed, leaf) / "results.json"
+                if path.is_file():
+                    r = json.loads(path.read_text())
+                    out.append(float((r.get("train") or {}).get("wall_s", 0.0)) + float(r.get("wall_s", 0.0))
+                               + sum(float(v.get("wall_s", 0.0)) for v in (r.get("variants") or {}).values()))
+        return out
 
     def command(self) -> list[str]:
         """The multirun over the pending seeds (all of them when none is)."""

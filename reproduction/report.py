@@ -9,6 +9,7 @@ from pathlib import Path
 
 from assembly_common.atomic_io import atomic_write_bytes, atomic_write_text
 from reproduction.findings import VERDICTS, Finding
+from reproduction.plan import SeededMultirun
 from reproduction.runner import Outcome
 from reproduction.version import code_version
 
@@ -75,15 +76,24 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
             rel = Path(os.path.relpath(figures_dir / name, path.parent))
             lines.append(f"**{f.figure}** ({f.key}): ![{f.key}]({rel.as_posix()})")
             lines.append("")
-    lines += ["## Jobs", "", "| job | section | status now | wall [s] of its runs | ran at commit |",
-              "|---|---|---|---|---|"]
+    lines += ["## Jobs", "",
+              "Wall time: the runs that finished the job (a run killed half-way records none). Model time: what its "
+              "finished models took to train and evaluate, read from their files — the sum, and the longest one "
+              "(the job's wall time on a cluster with a node per model).", "",
+              "| job | section | status now | models done | wall [s] of its runs | model time [s]: sum, longest | "
+              "ran at commit |", "|---|---|---|---|---|---|---|"]
     for o in outcomes:
         rec = o.record
         wall = rec.get("wall_s", o.wall_s if o.status == "ran" else None)
         runs = rec.get("runs") or [rec]
         commits = ", ".join(dict.fromkeys(r.get("commit", "—") for r in runs))
-        lines.append(f"| {o.job.name} | {o.job.section} | {o.status} | {'—' if wall is None else f'{wall:.0f}'} | "
-                     f"{commits} |")
+        models, model_time = "—", "—"
+        if isinstance(o.job, SeededMultirun):
+            seconds = o.job.model_seconds()
+            models = f"{len(seconds)} / {len(o.job.seeds) * len(o.job.leaves)}"
+            model_time = f"{sum(seconds):.0f}, {max(seconds):.0f}" if seconds else "—"
+        lines.append(f"| {o.job.name} | {o.job.section} | {o.status} | {models} | "
+                     f"{'—' if wall is None else f'{wall:.0f}'} | {model_time} | {commits} |")
     if wall_s is not None:
         lines += ["", f"This run took {wall_s:.0f} s of wall time (jobs already done are not counted again)."]
     atomic_write_text(path, "\n".join(lines) + "\n")

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reproduction.findings import check_modes, check_sweeps, teachers_rates
+from reproduction.findings import all_findings, check_modes, check_sweeps, teachers_rates
 from reproduction.plan import make_plan
 from reproduction.stats import bootstrap_rate
 
@@ -180,6 +180,26 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert not sweep.done and [c[1] for c in sweep.commands(12.0)] == ["scripts/plot_sweep.py"]
 
 
+def test_findings_name_the_plans_jobs_and_wait_for_them(tmp_path):
+    """Every job a finding reads is one of the plan's, and a finding whose sweep is unfinished says "not run"
+    without numbers or figures rather than a verdict on part of the seeds."""
+    import yaml
+
+    sizes = yaml.safe_load((ROOT / "configs" / "reproduce.yaml").read_text())["sizes"]
+    names = {j.name for j in make_plan(sizes["full"], tmp_path)}
+    for f in all_findings(tmp_path, sizes["full"]["sweep_families"]):
+        assert f.jobs and set(f.jobs) <= names, f
+    q = tmp_path / "5.1" / "sweep_quality_default"
+    for i, mask in enumerate(("q1_q2", "q3_inf", "train")):
+        _fake_job(q, i, {"train_mask": mask, "seed": 0}, 1.0, np.arange(300) < 100 * (i + 1))
+    finished = {f.key: f for f in all_findings(tmp_path, ["default"])}
+    waiting = {f.key: f for f in all_findings(tmp_path, ["default"], unfinished={"sweep_quality_default"})}
+    assert finished["quality_sim:default"].verdict == "partly" and finished["quality_sim:default"].figures
+    f = waiting["quality_sim:default"]
+    assert (f.verdict, f.ours, f.figures) == ("not run", "—", []) and "sweep_quality_default not finished" in f.evidence
+    assert waiting["k_loss:default"] == finished["k_loss:default"]  # the others are left alone
+
+
 @pytest.mark.parametrize("padding_alone, verdict", [(0.3, "holds"), (0.75, "partly")])
 def test_padding_with_noise_is_the_two_by_two(tmp_path, padding_alone, verdict):
     """Both levers above each alone: holds; padding alone as good as both: only partly."""
@@ -306,6 +326,23 @@ def test_a_jobs_record_keeps_every_run(tmp_path):
     record = Outcome(job, "ran", 50.0, tmp_path / "log").record
     assert record["wall_s"] == 150.0 and record["commit"] == "bbb"
     assert record["runs"] == [{"commit": "aaa", "wall_s": 100.0}, {"commit": "bbb", "wall_s": 50.0}]
+
+
+def test_model_time_is_read_from_the_models_files_and_survives_a_killed_run(tmp_path):
+    """The job table's model time sums training, evaluation and variants of the models there, whether or not
+    the run that made them finished; models done counts them against the sweep's seeds x values."""
+    from reproduction.plan import SeededMultirun
+    from reproduction.report import write_report
+    from reproduction.runner import Outcome
+
+    sweep = SeededMultirun("sweep_k_default", "5.1", "Fig. 5.4", ("x",), tmp_path / "k", seeds=(0, 2), leaves=("k_1", "k_4"))
+    for leaf, train_s in (("k_1", 100.0), ("k_4", 300.0)):  # seed 0 done, seed 2 killed before its models
+        sweep.job_dir(0, leaf).mkdir(parents=True)
+        (sweep.job_dir(0, leaf) / "results.json").write_text(json.dumps(
+            {"train": {"wall_s": train_s}, "wall_s": 20.0, "variants": {"fixed": {"wall_s": 5.0}}}))
+    assert sweep.model_seconds() == [125.0, 325.0]
+    page = write_report([], [Outcome(sweep, "pending", 0.0, tmp_path / "log")], tmp_path / "r.md", "full", {}, "cmd")
+    assert "| sweep_k_default | 5.1 | pending | 2 / 4 | — | 450, 325 | — |" in page.read_text()
 
 
 def test_sweeps_run_side_by_side_when_asked_and_keep_their_order(tmp_path):
