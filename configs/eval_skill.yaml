@@ -29,6 +29,7 @@ eval:
                        # (chosen on seed-1 starts, docs/skill_studies.md); higher slows the 12 s rate
   noise_scale: 0.5
   record_worlds: 16    # rollouts written to rollouts.rrd
+  curves: false        # also write distance_curve.csv: every rollout's goal distance every 0.1 s (Fig. 5.3's plateaus)
   clip_wrench: true    # bound |f| and |tau| to the task's teach-device limits (section 3.2.3)
   variants: []         # more evaluations of the same model, e.g. [{name: fixed, starts: fixed, rollouts: 30}, {name: s1, strength: 1.0}]
 

@@ -28,6 +28,7 @@ import numpy as np
 from reproduction.figures import plot_sweep_summary
 from reproduction.plan import CONTROLLERS, EXPERIMENTS, STUDIES, SWEEPS
 from reproduction.stats import Rate, bootstrap_rate, spearman
+from skill_model.plateaus import plot_stall_profile, read_distance_curves, stall_profile
 
 VERDICTS = ("holds", "partly", "does not", "inconclusive", "not run")
 
@@ -396,6 +397,88 @@ def check_modes(root: Path, family: str) -> Finding:
     return f
 
 
+#: the thesis' demonstrations (Fig. 5.1): median duration [s]; the band a dataset's median must fall in to match it
+THESIS_MEDIAN_DEMO_S, MEDIAN_BAND = 18.0, (12.0, 27.0)
+#: the thesis' plateaus of Fig. 5.3 ("slightly over 10 mm", "around 5 mm") as distance bands [mm]
+THESIS_PLATEAUS_MM = ((10.0, 13.0), (4.0, 6.0))
+
+
+def check_dataset(root: Path, family: str) -> list[Finding]:
+    """Fig. 5.1 (the dataset, its durations and quality quartiles) and Fig. 5.2 (the operators' learning effect),
+    from the ``analyze_<family>`` job's summary of the training demonstrations."""
+    jobs = (f"analyze_{family}",)
+    f1 = Finding(f"dataset:{family}", "5.1.1", "Fig. 5.1", "1155 training and 101 evaluation demonstrations, ≈ 7 h "
+                 f"10 min of assembly, median ≈ {THESIS_MEDIAN_DEMO_S:g} s, split into quality quarters at the duration "
+                 f"quartiles Q1-Q3 ({family} operators)", jobs=jobs)
+    f2 = Finding(f"learning:{family}", "5.1.1", "Fig. 5.2", "Growing experience with the teach device decreases the "
+                 f"average duration of assembly over the order of recording ({family} operators)", jobs=jobs)
+    d = root / "data" / f"analysis_{family}"
+    r = _json(d / "results.json")
+    if not r:
+        return [f1, f2]
+    med, (q1, q2, q3) = r["duration_s"]["median"], r["duration_quartiles_s"]
+    masks = r.get("masks") or {}
+    quarters = "/".join(str(masks.get(m, "—")) for m in ("q0_q1", "q1_q2", "q2_q3", "q3_inf"))
+    f1.ours = (f"{r['demos']} training demonstrations ({masks.get('valid', '—')} more held out), "
+               f"{r['total_duration_s'] / 3600:.1f} h of assembly, median {med:.1f} s, Q1-Q3 {q1:.1f} / {q2:.1f} / "
+               f"{q3:.1f} s; quarters of {quarters} demos")
+    f1.verdict = _verdict([MEDIAN_BAND[0] <= med <= MEDIAN_BAND[1]])
+    f1.evidence = (f"Rule: the median duration within {MEDIAN_BAND[0]:g}-{MEDIAN_BAND[1]:g} s (the thesis' "
+                   f"{THESIS_MEDIAN_DEMO_S:g} s, −⅓ … +½). The demonstrators are simulated people "
+                   "(docs/demonstrators.md); the hasty family is ours and faster by design.")
+    f1.figures = [p for p in (d / "durations.png",) if p.is_file()]
+    trend = r.get("duration_trend") or {}
+    if trend.get("spearman_rho_ci"):
+        lo, hi = trend["spearman_rho_ci"]
+        f2.ours = (f"Spearman ρ(order of recording, duration) = {trend['spearman_rho']:.2f} [{lo:.2f}, {hi:.2f}]; "
+                   f"first quarter {trend['first_quarter_mean_s']:.1f} s → last quarter "
+                   f"{trend['last_quarter_mean_s']:.1f} s on average")
+        f2.verdict = _verdict([hi < 0])
+        f2.evidence = ("Rule: ρ's 95 % bootstrap interval (over demonstrations) lies below 0. The simulated people "
+                       "learn by construction (docs/demonstrators.md, learning effect); the check is that it survives "
+                       "the varying starts and shows in the recorded order, as in the thesis.")
+        f2.figures = [p for p in (d / "durations_by_order.png",) if p.is_file()]
+    else:
+        f2.evidence = f"analyze_{family}'s results.json predates the trend's interval: rerun that job."
+    return [f1, f2]
+
+
+def check_execution(root: Path, family: str) -> Finding:
+    """Fig. 5.3: the thesis' skill (k = 4) from the thesis' fixed start, and where its goal distance plateaus
+    (the ``execution_<family>`` job's curves, :mod:`skill_model.plateaus`)."""
+    lo_band, hi_band = THESIS_PLATEAUS_MM
+    f = Finding(f"execution:{family}", "5.1.2", "Fig. 5.3", "The skill assembles from the fixed start; its goal "
+                f"distance plateaus slightly over 10 mm and around 5 mm, where the part jams ({family} operators)",
+                jobs=(f"sweep_k_{family}", f"execution_{family}"))
+    d = root / "5.1" / f"execution_{family}"
+    runs = load_sweep(d, "seed", trained=False) if d.is_dir() else []
+    curves = sorted(d.rglob("distance_curve.csv")) if d.is_dir() else []
+    if not runs or not curves:
+        return f
+    read = [read_distance_curves(c) for c in curves]
+    dt = read[0][1]
+    T = min(c.shape[0] for c, _ in read)
+    profile = stall_profile(np.concatenate([c[:T] for c, _ in read], axis=1), dt)
+    short, _ = _limits(runs)
+    rate = _rate(runs, short)
+    top = profile.peaks()[:3]
+    in_band = lambda band: any(band[0] <= p <= band[1] for p in top)  # noqa: E731
+    f.ours = (f"from the fixed start {rate} within {short} ({profile.rollouts} rollouts, {len(runs)} seeds); most "
+              f"stalled at {', '.join(f'{p:g}' for p in top) or '—'} mm (stalled {profile.stalled_s.sum():.1f} s per "
+              "rollout in all)")
+    parts = {"assembles from the fixed start": rate.value > 0,
+             f"a plateau at {hi_band[0]:g}-{hi_band[1]:g} mm": in_band(hi_band),
+             f"a plateau at {lo_band[0]:g}-{lo_band[1]:g} mm": in_band(lo_band)}
+    f.verdict = _verdict(list(parts.values()))
+    f.evidence = ("; ".join(f"{k}: {'yes' if v else 'no'}" for k, v in parts.items()) + ". Rule: success within "
+                  f"{short} above 0, and the three most stalled 1-mm bands (local maxima of the time the distance "
+                  "moves < 0.2 mm in 0.5 s) include one in each of the thesis' plateau bands.")
+    f.figures = [plot_stall_profile({"k = 4, fixed start": profile}, [0.5 * (a + b) for a, b in THESIS_PLATEAUS_MM],
+                                    f"Fig. 5.3: where the skill stalls ({family} operators)", d / "stalls.png"),
+                 *[p for p in (d / "seed_0" / "distance.png",) if p.is_file()]]
+    return f
+
+
 def check_fidelity(root: Path, family: str) -> Finding:
     """The default skill (k = 4 of the k sweep) at strength 1.0 against its own teachers on the same starts."""
     f = Finding(f"fidelity:{family}", "5.1", "—", "(a check of ours) the skill at strength 1.0 is as fast as its "
@@ -691,5 +774,6 @@ def all_findings(root: Path, families: Sequence[str], unfinished: Collection[str
     """
     out = []
     for family in families:
-        out += [check_modes(root, family), *check_sweeps(root, family)]
+        out += [*check_dataset(root, family), check_modes(root, family), check_execution(root, family),
+                *check_sweeps(root, family)]
     return [withhold_unfinished(f, unfinished) for f in out + check_fdcc(root) + check_controllers(root)]

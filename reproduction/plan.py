@@ -29,7 +29,7 @@ SWEEPS = {
 }
 #: section-5.2 studies: script stem and thesis figure
 STUDIES = {
-    "heatmaps": "Fig. 5.9", "singular_path": "Fig. 5.10", "conditioning": "Fig. 5.11",
+    "heatmaps": "Fig. 5.8-5.9", "singular_path": "Fig. 5.10", "conditioning": "Fig. 5.11",
     "near_singular": "Fig. 5.12-5.13", "timing": "Fig. 5.14",
 }
 #: section-5.2 experiments: script stem and thesis figure
@@ -196,6 +196,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                 seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values)))
             if name == "k":
                 jobs.append(_decoding_job(out, family, sweep_dir, values, seeds, evaluation, threads, launch))
+                if 4 in [int(k) for k in values]:
+                    jobs.append(_execution_job(out, family, sweep_dir, seeds, size["eval"], threads, launch))
         # the imitation-fidelity baseline: the demonstrators themselves on each training seed's starts
         job_out = out / "5.1" / f"teachers_{family}"
         jobs.append(SeededMultirun(f"teachers_{family}", "5.1", "ours (fidelity)", (
@@ -246,3 +248,19 @@ def _controller_time_limit(limits, name: str) -> float:
 def gather_command(job: Job, limit_s: float) -> list[str]:
     """The command that writes a finished sweep's ``sweep.csv``/``sweep.png`` (``scripts/plot_sweep.py``)."""
     return [sys.executable, "scripts/plot_sweep.py", str(job.out), "--limit", f"{limit_s:g}"]
+
+
+def _execution_job(out: Path, family: str, sweep_dir: Path, seeds: tuple[int, ...], evaluation: Mapping,
+                   threads: int, launch: list[str]) -> SeededMultirun:
+    """Fig. 5.3: the thesis' skill (k = 4 of the k sweep) from the thesis' fixed start, as many rollouts as the
+    size's fixed-start variant, with every rollout's goal-distance curve written (``eval.curves=true``) so that
+    the plateaus where it jams can be read off (:mod:`skill_model.plateaus`)."""
+    job_out = out / "5.1" / f"execution_{family}"
+    fixed = next((v for v in evaluation.get("variants") or [] if v.get("starts") == "fixed"), {})
+    rollouts = int(fixed.get("rollouts", 30))
+    return SeededMultirun(f"execution_{family}", "5.1", "Fig. 5.3", (
+        "scripts/eval_skill.py", "--multirun", f"checkpoint={sweep_dir}/seed_${{seed}}/k_4/checkpoint.pt",
+        f"threads={threads}", "eval.starts=fixed", f"eval.rollouts={rollouts}", f"eval.batch={rollouts}",
+        f"eval.time_limits={_hydra_value(list(evaluation['time_limits']))}", "eval.record_worlds=0",
+        "eval.curves=true", "progress=false", *launch, f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"),
+        job_out, seeds=seeds)

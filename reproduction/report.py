@@ -56,7 +56,10 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
         f"{size_cfg.get('seeds')} (operators: {', '.join(size_cfg.get('sweep_families', []))}); the thesis' fixed start "
         "is an extra evaluation (`variants`). Choices made by looking at results (strength, stride, dataset, "
         "operator family) were screened on seed-1 starts (docs/skill_studies.md), which is never a reported seed. "
-        "How to read the verdicts that do not hold: docs/reproduction.md.",
+        "How to read the verdicts that do not hold: docs/reproduction.md. Every figure of chapter 5 has a row but "
+        "two: Fig. 5.8 is the table of mapping matrices (implemented in `fdcc_batched/mappings.py`, their statistics "
+        "are Fig. 5.9's row), and Fig. 5.20 shows an industrial application (sealing strips mounted on car doors at "
+        "EuRoC) with no simulated counterpart here.",
         "",
         "| § | figure | thesis | ours | verdict | rule and evidence |",
         "|---|---|---|---|---|---|",

@@ -99,6 +99,13 @@ def test_trend_and_running_mean():
     tr = analysis.duration_trend(dur, order)
     assert tr["slope_s_per_demo"] == pytest.approx(-0.25)
     assert tr["first_quarter_mean_s"] > tr["last_quarter_mean_s"]
+    assert tr["spearman_rho"] == pytest.approx(-1.0) and tr["spearman_rho_ci"][1] == pytest.approx(-1.0)
+    rng = np.random.default_rng(0)  # a weak trend under noise: ρ < 0, interval below 0; no trend: it straddles 0
+    order = np.arange(400)
+    weak = analysis.duration_trend(30.0 - 0.01 * order + rng.normal(0, 2, 400), order)
+    flat = analysis.duration_trend(30.0 + rng.normal(0, 2, 400), order)
+    assert weak["spearman_rho_ci"][0] < weak["spearman_rho"] < weak["spearman_rho_ci"][1] < 0
+    assert flat["spearman_rho_ci"][0] < 0 < flat["spearman_rho_ci"][1]
     v = np.arange(10.0)
     np.testing.assert_allclose(analysis.running_mean(v, 3), [np.mean(v[max(0, i - 2): i + 1]) for i in range(10)])
 

@@ -155,7 +155,8 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert len(set(names)) == len(names)
     for needed in ("demos_default", "demos_hasty", "analyze_default", "analyze_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
                    "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite",
-                   "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "sweep_padding_alone_hasty", "teachers_default"):
+                   "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "sweep_padding_alone_hasty", "teachers_default",
+                   "execution_default", "execution_hasty"):
         assert needed in names
     decoding = next(j for j in jobs if j.name == "decoding_default")  # after the models it decodes
     assert names.index("decoding_default") == names.index("sweep_k_default") + 1
@@ -228,6 +229,41 @@ def test_modes_verdict_reads_the_share_against_the_false_positives(tmp_path, bim
     assert f"most often along t_x ({100 * bimodal:.0f} %), t_z" in f.ours
 
 
+@pytest.mark.parametrize("median, rho_ci, verdicts", [(14.5, [-0.3, -0.1], ("holds", "holds")),
+                                                     (7.7, [-0.1, 0.05], ("does not", "does not"))])
+def test_dataset_and_learning_effect_verdicts(tmp_path, median, rho_ci, verdicts):
+    """Fig. 5.1: the median demonstration near the thesis' 18 s; Fig. 5.2: durations fall over the recording
+    order, ρ's interval below 0."""
+    d = tmp_path / "data" / "analysis_default"
+    d.mkdir(parents=True)
+    (d / "results.json").write_text(json.dumps({
+        "demos": 900, "total_duration_s": 14452.7, "duration_s": {"median": median}, "duration_quartiles_s": [10.9, median, 19.5],
+        "masks": {"q0_q1": 225, "q1_q2": 225, "q2_q3": 225, "q3_inf": 225, "valid": 100},
+        "duration_trend": {"spearman_rho": sum(rho_ci) / 2, "spearman_rho_ci": rho_ci, "first_quarter_mean_s": 18.7,
+                           "last_quarter_mean_s": 12.0}}))
+    found = {f.key.split(":")[0]: f for f in all_findings(tmp_path, ["default"])}
+    assert (found["dataset"].verdict, found["learning"].verdict) == verdicts
+    assert f"median {median:.1f} s" in found["dataset"].ours and "quarters of 225/225/225/225" in found["dataset"].ours
+    assert f"[{rho_ci[0]:.2f}, {rho_ci[1]:.2f}]" in found["learning"].ours
+
+
+@pytest.mark.parametrize("plateaus, verdict", [([(11.2, 3.0), (5.1, 1.5)], "holds"), ([(20.3, 3.0)], "partly")])
+def test_execution_verdict_reads_the_plateaus_off_the_curves(tmp_path, plateaus, verdict):
+    """Fig. 5.3: the fixed-start rollouts' goal-distance curves rest where the part jams; the thesis' plateaus are
+    slightly over 10 mm and around 5 mm."""
+    from skill_model.plateaus import write_distance_curves
+    from test_plateaus import _curve
+
+    for i, seed in enumerate((0, 2)):
+        _fake_job(tmp_path / "5.1" / "execution_default", i, {"seed": seed}, None, np.arange(30) < 20)
+        curves = np.stack([_curve(plateaus) for _ in range(30)], axis=1)
+        write_distance_curves(tmp_path / "5.1" / "execution_default" / f"seed_{seed}" / str(i) / "distance_curve.csv",
+                              curves, 0.1)
+    f = {f.key: f for f in all_findings(tmp_path, ["default"])}["execution:default"]
+    assert f.verdict == verdict, f
+    assert "66.7 %" in f.ours and "60 rollouts, 2 seeds" in f.ours and f.figures[0].name == "stalls.png"
+
+
 def test_teachers_are_pooled_over_the_seeds_starts(tmp_path):
     """The demonstrators run on every training seed's starts; their interval spans the seeds' spread."""
     for seed, rate in ((0, 0.2), (2, 0.8)):
@@ -263,6 +299,12 @@ def _reproduce(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.slow
+def _smoke_jobs() -> int:
+    import yaml
+
+    return len(make_plan(yaml.safe_load((ROOT / "configs" / "reproduce.yaml").read_text())["sizes"]["smoke"], Path("/x")))
+
+
 def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     out = tmp_path / "smoke"
     proc = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)
@@ -276,12 +318,12 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     assert "size **smoke**" in page and page.count("| **") == len(findings)
     again = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)  # resumes: nothing left to run
     statuses = re.findall(r"^\S+\s+(done|ran|failed)\s+\d+ s", again.stdout, re.M)  # one line per job
-    assert again.returncode == 0 and len(statuses) == 25 and set(statuses) == {"done"}, again.stdout[-2000:]
+    assert again.returncode == 0 and len(statuses) == _smoke_jobs() and set(statuses) == {"done"}, again.stdout[-2000:]
     docs = tmp_path / "docs"  # only=[]: no job at all, the size's page from what is there
     page_only = _reproduce([f"hydra.run.dir={out}", "progress=false", "only=[]", f"docs={docs}"], tmp_path)
     assert page_only.returncode == 0, page_only.stdout[-2000:] + page_only.stderr[-2000:]
     statuses = re.findall(r"^\S+\s+(done|ran|failed|pending)\s+\d+ s", page_only.stdout, re.M)
-    assert len(statuses) == 25 and set(statuses) == {"done"}, page_only.stdout[-2000:]
+    assert len(statuses) == _smoke_jobs() and set(statuses) == {"done"}, page_only.stdout[-2000:]
     docs_page = (docs / "results_smoke.md").read_text()
     assert docs_page.count("| **") == len(findings) and "(figures/results_smoke/" in docs_page
     assert list((docs / "figures" / "results_smoke").glob("*.png"))
@@ -293,12 +335,12 @@ def test_only_none_writes_the_page_of_an_unrun_size_with_every_job_pending(tmp_p
     proc = _reproduce([f"hydra.run.dir={out}", "progress=false", "only=[]", f"docs={docs}"], tmp_path)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     statuses = re.findall(r"^\S+\s+(done|ran|failed|pending)\s+\d+ s", proc.stdout, re.M)
-    assert len(statuses) == 25 and set(statuses) == {"pending"}
+    assert len(statuses) == _smoke_jobs() and set(statuses) == {"pending"}
     assert not (out / "data").exists()  # nothing ran
     page = (docs / "results_smoke.md").read_text()
     findings = json.loads((out / "findings.json").read_text())
     assert {f["verdict"] for f in findings} == {"not run"} and page.count("| **not run** |") == len(findings)
-    assert page.count("| pending |") == 25
+    assert page.count("| pending |") == _smoke_jobs()
 
 
 @pytest.mark.slow

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import bootstrap, spearmanr
 
 from warp_assembly.demos.dataset import QUALITY_MASKS, DemoDataset, duration_quartiles
 
@@ -163,9 +164,10 @@ def nearest_start_poses(ds: DemoDataset, n: int) -> list[int]:
     return order[:n].tolist()
 
 
-def duration_trend(durations: np.ndarray, order: np.ndarray) -> dict:
-    """Least-squares trend of duration over order of creation (Fig. 5.2): slope [s per demo] and the
-    mean duration of the first and the last quarter of demonstrations [s]."""
+def duration_trend(durations: np.ndarray, order: np.ndarray, n_boot: int = 2000, seed: int = 0) -> dict:
+    """Trend of duration over order of creation (Fig. 5.2): the least-squares slope [s per demo], the mean
+    duration of the first and the last quarter of demonstrations [s], and Spearman's ρ with its 95 % bootstrap
+    interval over demonstrations (``n_boot`` resamples from ``seed``; ``None`` for fewer than 3 demos)."""
     durations = np.asarray(durations, dtype=np.float64)
     order = np.asarray(order, dtype=np.float64)
     if durations.shape != order.shape or durations.size < 2:
@@ -173,8 +175,14 @@ def duration_trend(durations: np.ndarray, order: np.ndarray) -> dict:
     by_order = durations[np.argsort(order, kind="stable")]
     q = max(1, len(by_order) // 4)
     slope = float(np.polyfit(order, durations, 1)[0]) if np.ptp(order) > 0 else 0.0
+    rho = ci = None
+    if durations.size >= 3 and np.ptp(order) > 0 and np.ptp(durations) > 0:
+        rho = float(spearmanr(order, durations).statistic)
+        boot = bootstrap((order, durations), lambda o, d: spearmanr(o, d).statistic, paired=True, vectorized=False,
+                         n_resamples=n_boot, method="percentile", confidence_level=0.95, rng=np.random.default_rng(seed))
+        ci = [float(boot.confidence_interval.low), float(boot.confidence_interval.high)]
     return {"slope_s_per_demo": slope, "first_quarter_mean_s": float(by_order[:q].mean()),
-            "last_quarter_mean_s": float(by_order[-q:].mean())}  # fmt: skip
+            "last_quarter_mean_s": float(by_order[-q:].mean()), "spearman_rho": rho, "spearman_rho_ci": ci}  # fmt: skip
 
 
 def creation_order(ds: DemoDataset) -> np.ndarray:
