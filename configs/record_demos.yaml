@@ -12,6 +12,8 @@ num_operators: 12        # people in the session; trial j goes to operator j mod
 max_duration_s: 60.0     # a trial not assembled by then is discarded
 settle_frames: 10        # frames recorded after success (still assembled on the last one)
 seed: 0
+drain: false             # true: once enough succeeded, let the running trials end and keep the first num_demos by
+                         # trial, so no slow trial is cut off (durations uncensored); false keeps older datasets as they were
 dataset: data/demos_${task.name}.hdf5   # relative to the launch directory; appended to
 write_every: 250         # append to the dataset every this many demos (a crash loses at most these)
 valid_fraction: 0.1

@@ -404,42 +404,50 @@ THESIS_PLATEAUS_MM = ((10.0, 13.0), (4.0, 6.0))
 
 
 def check_dataset(root: Path, family: str) -> list[Finding]:
-    """Fig. 5.1 (the dataset, its durations and quality quartiles) and Fig. 5.2 (the operators' learning effect),
-    from the ``analyze_<family>`` job's summary of the training demonstrations."""
-    jobs = (f"analyze_{family}",)
+    """Fig. 5.1 (the dataset, its durations and quality quartiles) from the ``analyze_<family>`` job's summary of
+    the training demonstrations, and Fig. 5.2 (the operators' learning effect) from the same session drained
+    (``analyze_drained_<family>``): a session stopped at its target cuts off the slow trials still running, so its
+    late trials look quick whether or not anyone learnt (:class:`warp_assembly.demos.recorder.RecordConfig`)."""
     f1 = Finding(f"dataset:{family}", "5.1.1", "Fig. 5.1", "1155 training and 101 evaluation demonstrations, ≈ 7 h "
                  f"10 min of assembly, median ≈ {THESIS_MEDIAN_DEMO_S:g} s, split into quality quarters at the duration "
-                 f"quartiles Q1-Q3 ({family} operators)", jobs=jobs)
+                 f"quartiles Q1-Q3 ({family} operators)", jobs=(f"analyze_{family}",))
     f2 = Finding(f"learning:{family}", "5.1.1", "Fig. 5.2", "Growing experience with the teach device decreases the "
-                 f"average duration of assembly over the order of recording ({family} operators)", jobs=jobs)
-    d = root / "data" / f"analysis_{family}"
-    r = _json(d / "results.json")
-    if not r:
-        return [f1, f2]
-    med, (q1, q2, q3) = r["duration_s"]["median"], r["duration_quartiles_s"]
-    masks = r.get("masks") or {}
-    quarters = "/".join(str(masks.get(m, "—")) for m in ("q0_q1", "q1_q2", "q2_q3", "q3_inf"))
-    f1.ours = (f"{r['demos']} training demonstrations ({masks.get('valid', '—')} more held out), "
-               f"{r['total_duration_s'] / 3600:.1f} h of assembly, median {med:.1f} s, Q1-Q3 {q1:.1f} / {q2:.1f} / "
-               f"{q3:.1f} s; quarters of {quarters} demos")
-    f1.verdict = _verdict([MEDIAN_BAND[0] <= med <= MEDIAN_BAND[1]])
-    f1.evidence = (f"Rule: the median duration within {MEDIAN_BAND[0]:g}-{MEDIAN_BAND[1]:g} s (the thesis' "
-                   f"{THESIS_MEDIAN_DEMO_S:g} s, −⅓ … +½). The demonstrators are simulated people "
-                   "(docs/demonstrators.md); the hasty family is ours and faster by design.")
-    f1.figures = [p for p in (d / "durations.png",) if p.is_file()]
-    trend = r.get("duration_trend") or {}
+                 f"average duration of assembly over the order of recording ({family} operators)",
+                 jobs=(f"analyze_drained_{family}",))
+    r = _json(root / "data" / f"analysis_{family}" / "results.json")
+    drained_dir = root / "data" / f"analysis_drained_{family}"
+    drained = _json(drained_dir / "results.json")
+    if r:
+        med, (q1, q2, q3) = r["duration_s"]["median"], r["duration_quartiles_s"]
+        masks = r.get("masks") or {}
+        quarters = "/".join(str(masks.get(m, "—")) for m in ("q0_q1", "q1_q2", "q2_q3", "q3_inf"))
+        f1.ours = (f"{r['demos']} training demonstrations ({masks.get('valid', '—')} more held out), "
+                   f"{r['total_duration_s'] / 3600:.1f} h of assembly, median {med:.1f} s, Q1-Q3 {q1:.1f} / "
+                   f"{q2:.1f} / {q3:.1f} s; quarters of {quarters} demos")
+        if drained:
+            f1.ours += f" (the session drained: median {drained['duration_s']['median']:.1f} s)"
+        f1.verdict = _verdict([MEDIAN_BAND[0] <= med <= MEDIAN_BAND[1]])
+        f1.evidence = (f"Rule: the training demonstrations' median duration within {MEDIAN_BAND[0]:g}-"
+                       f"{MEDIAN_BAND[1]:g} s (the thesis' {THESIS_MEDIAN_DEMO_S:g} s, −⅓ … +½). The demonstrators "
+                       "are simulated people (docs/demonstrators.md); the hasty family is ours and faster by design. "
+                       "The session stopped at its target, cutting off the slow trials still running: its durations "
+                       "are biased short against the drained session's.")
+        f1.figures = [p for p in (root / "data" / f"analysis_{family}" / "durations.png",) if p.is_file()]
+    trend = (drained or {}).get("duration_trend") or {}
     if trend.get("spearman_rho_ci"):
         lo, hi = trend["spearman_rho_ci"]
-        f2.ours = (f"Spearman ρ(order of recording, duration) = {trend['spearman_rho']:.2f} [{lo:.2f}, {hi:.2f}]; "
-                   f"first quarter {trend['first_quarter_mean_s']:.1f} s → last quarter "
-                   f"{trend['last_quarter_mean_s']:.1f} s on average")
+        f2.ours = (f"Spearman ρ(order of recording, duration) = {trend['spearman_rho']:.2f} [{lo:.2f}, {hi:.2f}] over "
+                   f"{drained['demos']} demonstrations of the drained session; first quarter "
+                   f"{trend['first_quarter_mean_s']:.1f} s → last quarter {trend['last_quarter_mean_s']:.1f} s")
         f2.verdict = _verdict([hi < 0])
-        f2.evidence = ("Rule: ρ's 95 % bootstrap interval (over demonstrations) lies below 0. The simulated people "
-                       "learn by construction (docs/demonstrators.md, learning effect); the check is that it survives "
-                       "the varying starts and shows in the recorded order, as in the thesis.")
-        f2.figures = [p for p in (d / "durations_by_order.png",) if p.is_file()]
-    else:
-        f2.evidence = f"analyze_{family}'s results.json predates the trend's interval: rerun that job."
+        cut = ((r or {}).get("duration_trend") or {})
+        f2.evidence = ("Rule: ρ's 95 % bootstrap interval (over demonstrations) lies below 0, on the session drained "
+                       "(every trial it started ran to its end). The simulated people learn by construction "
+                       "(docs/demonstrators.md); the check is whether it shows through the varying starts."
+                       + (f" The training dataset, cut off at its target, gives ρ = {cut['spearman_rho']:.2f} "
+                          f"[{cut['spearman_rho_ci'][0]:.2f}, {cut['spearman_rho_ci'][1]:.2f}]: its late trials are "
+                          "the quick ones that finished in time." if cut.get("spearman_rho_ci") else ""))
+        f2.figures = [p for p in (drained_dir / "durations_by_order.png",) if p.is_file()]
     return [f1, f2]
 
 

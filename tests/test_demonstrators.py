@@ -192,6 +192,25 @@ def test_recording_is_deterministic_under_a_seed(toy_fixed):
     assert _signal_differs(a[0].f_h, c[0].f_h)
 
 
+def test_draining_keeps_the_first_successes_in_trial_order_not_the_first_to_finish(toy_fixed):
+    """Eight people start at once and three demos are wanted: stopping at the third success keeps the three
+    quickest trials; draining lets every started trial end and keeps the three lowest-numbered successes, so
+    slow trials are not cut off. Both runs are the same session until the third success: each of its kept trials
+    also succeeds when drained, so the drained indices are no larger, one by one."""
+    cfg = RecordConfig(num_demos=3, num_worlds=8, num_operators=8, max_duration_s=40.0, seed=3, progress=False)
+    sim = AssemblySim(toy_fixed, 8)
+    cut, _ = record_demos(toy_fixed, cfg, sim=sim)
+    streamed: list = []
+    drained, _ = record_demos(toy_fixed, replace(cfg, drain=True), sim=sim, on_demos=streamed.extend)
+    cut_trials = sorted(d.meta["trial"] for d in cut)
+    drained_trials = [d.meta["trial"] for d in drained]
+    assert len(drained) == 3 and drained_trials == sorted(drained_trials)  # released in order of trial
+    assert [d.meta["trial"] for d in streamed] == drained_trials  # and streamed exactly as kept
+    assert all(a <= b for a, b in zip(drained_trials, cut_trials)) and drained_trials != cut_trials
+    cut_s, drained_s = sorted(d.meta["duration_s"] for d in cut), sorted(d.meta["duration_s"] for d in drained)
+    assert max(drained_s) > max(cut_s)  # the slower trials the cut-off lost
+
+
 def test_record_demos_script_writes_a_loadable_dataset(tmp_path):
     out = tmp_path / "run"
     data = tmp_path / "demos.hdf5"

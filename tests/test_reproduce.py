@@ -156,7 +156,7 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     for needed in ("demos_default", "demos_hasty", "analyze_default", "analyze_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
                    "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite",
                    "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "sweep_padding_alone_hasty", "teachers_default",
-                   "execution_default", "execution_hasty"):
+                   "execution_default", "execution_hasty", "demos_drained_default", "analyze_drained_hasty"):
         assert needed in names
     decoding = next(j for j in jobs if j.name == "decoding_default")  # after the models it decodes
     assert names.index("decoding_default") == names.index("sweep_k_default") + 1
@@ -232,19 +232,25 @@ def test_modes_verdict_reads_the_share_against_the_false_positives(tmp_path, bim
 @pytest.mark.parametrize("median, rho_ci, verdicts", [(14.5, [-0.3, -0.1], ("holds", "holds")),
                                                      (7.7, [-0.1, 0.05], ("does not", "does not"))])
 def test_dataset_and_learning_effect_verdicts(tmp_path, median, rho_ci, verdicts):
-    """Fig. 5.1: the median demonstration near the thesis' 18 s; Fig. 5.2: durations fall over the recording
-    order, ρ's interval below 0."""
-    d = tmp_path / "data" / "analysis_default"
-    d.mkdir(parents=True)
-    (d / "results.json").write_text(json.dumps({
-        "demos": 900, "total_duration_s": 14452.7, "duration_s": {"median": median}, "duration_quartiles_s": [10.9, median, 19.5],
-        "masks": {"q0_q1": 225, "q1_q2": 225, "q2_q3": 225, "q3_inf": 225, "valid": 100},
-        "duration_trend": {"spearman_rho": sum(rho_ci) / 2, "spearman_rho_ci": rho_ci, "first_quarter_mean_s": 18.7,
-                           "last_quarter_mean_s": 12.0}}))
+    """Fig. 5.1: the training demos' median near the thesis' 18 s; Fig. 5.2: on the drained session, durations
+    fall over the recording order (ρ's interval below 0) — whatever the cut-off training dataset shows."""
+    def analysis(name: str, median: float, rho_ci: list[float]) -> None:
+        d = tmp_path / "data" / name
+        d.mkdir(parents=True)
+        (d / "results.json").write_text(json.dumps({
+            "demos": 900, "total_duration_s": 14452.7, "duration_s": {"median": median},
+            "duration_quartiles_s": [10.9, median, 19.5],
+            "masks": {"q0_q1": 225, "q1_q2": 225, "q2_q3": 225, "q3_inf": 225, "valid": 100},
+            "duration_trend": {"spearman_rho": sum(rho_ci) / 2, "spearman_rho_ci": rho_ci, "first_quarter_mean_s": 18.7,
+                               "last_quarter_mean_s": 12.0}}))
+
+    analysis("analysis_default", median, [-0.45, -0.25])  # cut off at its target: always a strong "trend"
+    analysis("analysis_drained_default", median + 4.0, rho_ci)
     found = {f.key.split(":")[0]: f for f in all_findings(tmp_path, ["default"])}
     assert (found["dataset"].verdict, found["learning"].verdict) == verdicts
     assert f"median {median:.1f} s" in found["dataset"].ours and "quarters of 225/225/225/225" in found["dataset"].ours
-    assert f"[{rho_ci[0]:.2f}, {rho_ci[1]:.2f}]" in found["learning"].ours
+    assert f"drained: median {median + 4.0:.1f} s" in found["dataset"].ours
+    assert f"[{rho_ci[0]:.2f}, {rho_ci[1]:.2f}]" in found["learning"].ours and "[-0.45, -0.25]" in found["learning"].evidence
 
 
 @pytest.mark.parametrize("plateaus, verdict", [([(11.2, 3.0), (5.1, 1.5)], "holds"), ([(20.3, 3.0)], "partly")])

@@ -34,6 +34,11 @@ class RecordConfig:
     ``num_demos``: successful demonstrations to keep; ``num_worlds``: B; ``num_operators``: people in the
     session; ``max_duration_s``: time limit of a trial; ``settle_frames``: frames recorded after success
     (the part must still be assembled on the last one); ``seed``: the one seed everything derives from.
+
+    ``drain``: once enough trials have succeeded, start no new ones, let the trials in progress finish and keep
+    the first ``num_demos`` successes in order of trial. Without it the session stops the moment it has enough,
+    which cuts off the long trials still running — the late trials kept are biased short, and so are the
+    durations (a person recording one trial after another loses none). Off by default: it changes the datasets.
     """
 
     num_demos: int = 64
@@ -42,6 +47,7 @@ class RecordConfig:
     max_duration_s: float = 60.0
     settle_frames: int = 10
     seed: int = 0
+    drain: bool = False
     progress: bool = True
     family: OperatorFamily = field(default_factory=OperatorFamily)
     demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
@@ -160,6 +166,8 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
     begin(ar)
     state = sim.state()
     demos: list[Demo] = []
+    held: list[Demo] = []  # drain: successes waiting for every earlier trial to end
+    active = torch.ones(B, dtype=torch.bool, device=dev)  # drain: worlds still running a trial
     successes = timeouts = unstable = frames = 0
     t0 = time.perf_counter()
     bar = tqdm(total=cfg.num_demos, desc=f"demos {task.name}", unit="demo", disable=not cfg.progress)
@@ -168,7 +176,7 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
         buf[ar, k] = torch.cat([state.x, state.x_dot, f_h], 1)
         state = sim.step(f_h)
         frames += B
-        k += 1
+        k += active  # an idle world (drain) keeps its slot
         ok = ((state.x[:, :3].norm(dim=1) <= p.success_tolerance) & (quat_angle(state.x[:, 3:]) <= p.success_angle)
               & (state.status == 0))
         settle = torch.where(ok & (settle < 0), cfg.settle_frames, settle)
@@ -177,22 +185,32 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
         lost = (settle == 0) & ~ok
         bad = state.status != 0
         late = (k >= max_frames) & ~won & (settle < 0)
+        won, lost, bad, late = won & active, lost & active, bad & active, late & active
         end = won | lost | bad | late
         if not bool(end.any()):
             continue
         buf[ar[end], k[end]] = torch.cat([state.x, state.x_dot, torch.zeros_like(f_h)], 1)[end]
         new = _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task.name, cfg.seed,
-                       sim_meta, p.frame_dt, cfg.num_demos - len(demos))
+                       sim_meta, p.frame_dt, B if cfg.drain else cfg.num_demos - len(demos))
+        successes += int(won.sum())
+        timeouts += int((late | lost).sum())
+        unstable += int((bad & ~won).sum())
+        if len(demos) + len(held) + len(new) < cfg.num_demos:
+            begin(ar[end])
+            state = sim.state()
+        else:
+            active[end] = False
+        if cfg.drain:  # release, in order of trial, the successes no running trial can precede
+            held += new
+            oldest = int(trial_of[active].min()) if bool(active.any()) else n_trials
+            held.sort(key=lambda d: d.meta["trial"])
+            ready = [d for d in held if d.meta["trial"] < oldest][: cfg.num_demos - len(demos)]
+            held = held[len(ready):] if len(demos) + len(ready) < cfg.num_demos else []
+            new = ready
         demos += new
         if new and on_demos is not None:
             on_demos(new)
         bar.update(len(new))
-        successes += int(won.sum())
-        timeouts += int((late | lost).sum())
-        unstable += int((bad & ~won).sum())
-        if len(demos) < cfg.num_demos:
-            begin(ar[end])
-            state = sim.state()
     bar.close()
     stats = RecordStats(trials=n_trials, successes=successes, timeouts=timeouts, unstable=unstable,
                         frames_simulated=frames, wall_s=time.perf_counter() - t0,
