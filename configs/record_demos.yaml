@@ -14,6 +14,8 @@ settle_frames: 10        # frames recorded after success (still assembled on the
 seed: 0
 drain: false             # true: once enough succeeded, let the running trials end and keep the first num_demos by
                          # trial, so no slow trial is cut off (durations uncensored); false keeps older datasets as they were
+session_experience: true # trial j's person has done j // num_operators trials before it; false: as recorded before
+                         # 2026-12-17, when a batch's trials all saw the count before the batch (the first num_worlds: novices)
 dataset: data/demos_${task.name}.hdf5   # relative to the launch directory; appended to
 write_every: 250         # append to the dataset every this many demos (a crash loses at most these)
 valid_fraction: 0.1

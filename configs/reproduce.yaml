@@ -33,7 +33,9 @@ sizes:
     description: "three training seeds (0, 2, 3), 300 demonstrations per operator family (default, hasty), 5000 iterations, 200 mixed starts per seed: trends, not the thesis' numbers."
     docs_page: results.md             # with docs=DIR: DIR/results.md, figures in DIR/figures/results/
     demos: {default: 300, hasty: 300}
-    record: {num_worlds: 300, num_operators: 12, max_duration_s: 60}
+    # as these datasets were recorded (their results rest on them): cut off at the target, a batch's people all at
+    # the experience before it (docs/demonstrators.md); a fresh size should leave both at their defaults (true)
+    record: {num_worlds: 300, num_operators: 12, max_duration_s: 60, drain: false, session_experience: false}
     sweep_families: [default, hasty]
     seeds: [0, 2, 3]               # seed 1 screened the strength and datasets (docs/skill_studies.md): never reported
     train: {iterations: 5000}
@@ -51,7 +53,7 @@ sizes:
     description: "the issue's full size: 1000 demonstrations per operator family, 20 000 iterations (patience 8), 3 training seeds, 500 mixed starts plus 30 from the fixed start, 1000 controller trials."
     docs_page: results_full.md             # with docs=DIR: DIR/results_full.md, figures in DIR/figures/results_full/
     demos: {default: 1000, hasty: 1000}
-    record: {num_worlds: 512, num_operators: 12, max_duration_s: 60}
+    record: {num_worlds: 512, num_operators: 12, max_duration_s: 60, drain: false, session_experience: false}  # as reduced
     sweep_families: [default, hasty]
     seeds: [0, 2, 3]               # seed 1 screened the strength and datasets (docs/skill_studies.md): never reported
     train: {iterations: 20000, patience: 8}

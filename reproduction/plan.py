@@ -167,18 +167,20 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                    f"num_worlds={rec['num_worlds']}", f"num_operators={rec['num_operators']}",
                    f"max_duration_s={rec['max_duration_s']}", f"seed={rec.get('seed', 0)}")
         jobs.append(Job(f"demos_{family}", "data", "Fig. 5.1", (
-            *session, f"drain={_hydra_value(bool(rec.get('drain', False)))}", f"dataset={dataset_path(out, family)}",
+            *session, f"drain={_hydra_value(bool(rec.get('drain', False)))}",
+            f"session_experience={_hydra_value(bool(rec.get('session_experience', True)))}", f"dataset={dataset_path(out, family)}",
             f"hydra.run.dir={out / 'data' / family}"), out / "data" / family))
         # the training demos' figures (Fig. 3.8-3.12, 5.1, 5.2) and how ambiguous their f_h is (section 3.2.4)
         job_out = out / "data" / f"analysis_{family}"
         jobs.append(Job(f"analyze_{family}", "data", "Fig. 3.9", (
             "scripts/analyze_dataset.py", f"dataset={dataset_path(out, family)}", "mask=train",
             *_overrides("", size.get("analysis") or {}), f"hydra.run.dir={job_out}"), job_out))
-        # Fig. 5.2's learning effect from the same session drained (no slow trial cut off at the end), as a
-        # person recording one trial after another would leave it; modes are not tested again
+        # Fig. 5.2's learning effect from the same session drained (no slow trial cut off at the end) and with each
+        # person's experience in session order, as people recording one trial after another would leave it (the
+        # training datasets of reduced and full were recorded without either, configs/reproduce.yaml)
         drained = dataset_path(out, f"{family}_drained")
         jobs.append(Job(f"demos_drained_{family}", "data", "Fig. 5.2", (
-            *session, "drain=true", f"dataset={drained}", f"hydra.run.dir={out / 'data' / f'{family}_drained'}"),
+            *session, "drain=true", "session_experience=true", f"dataset={drained}", f"hydra.run.dir={out / 'data' / f'{family}_drained'}"),
             out / "data" / f"{family}_drained"))
         job_out = out / "data" / f"analysis_drained_{family}"
         jobs.append(Job(f"analyze_drained_{family}", "data", "Fig. 5.2", (

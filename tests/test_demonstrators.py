@@ -211,6 +211,22 @@ def test_draining_keeps_the_first_successes_in_trial_order_not_the_first_to_fini
     assert max(drained_s) > max(cut_s)  # the slower trials the cut-off lost
 
 
+def test_a_persons_experience_counts_their_earlier_trials_in_session_order(toy_fixed):
+    """Six worlds start at once with two people taking turns: trial j is person j mod 2's (j // 2)-th trial.
+    The behaviour before the fix (``session_experience=False``) gave every trial of that first batch experience 0."""
+    cfg = RecordConfig(num_demos=3, num_worlds=6, num_operators=2, max_duration_s=40.0, seed=3, progress=False)
+    sim = AssemblySim(toy_fixed, 6)
+    for session, demos in ((True, record_demos(toy_fixed, cfg, sim=sim)[0]),
+                           (False, record_demos(toy_fixed, replace(cfg, session_experience=False), sim=sim)[0])):
+        first_batch = [d for d in demos if d.meta["trial"] < 6]
+        assert any(d.meta["trial"] >= 2 for d in first_batch)  # a trial after an earlier one of its person
+        for d in demos if session else first_batch:
+            op, trial = d.meta["operator"], d.meta["trial"]
+            done = trial // 2 if session else 0
+            assert op["id"] == trial % 2
+            assert op["experience"] == pytest.approx(1.0 - np.exp(-done / op["learning_trials"]), rel=1e-5)
+
+
 def test_record_demos_script_writes_a_loadable_dataset(tmp_path):
     out = tmp_path / "run"
     data = tmp_path / "demos.hdf5"

@@ -39,6 +39,11 @@ class RecordConfig:
     the first ``num_demos`` successes in order of trial. Without it the session stops the moment it has enough,
     which cuts off the long trials still running — the late trials kept are biased short, and so are the
     durations (a person recording one trial after another loses none). Off by default: it changes the datasets.
+
+    ``session_experience``: trial ``j`` (of person ``j mod num_operators``) comes after that person's ``j //
+    num_operators`` earlier trials, however many worlds run at once. ``False`` reproduces the datasets recorded
+    before this was fixed (2026-12-17): every trial of a batch saw its person's count *before* the batch, so the
+    first ``num_worlds`` trials were all novices.
     """
 
     num_demos: int = 64
@@ -48,6 +53,7 @@ class RecordConfig:
     settle_frames: int = 10
     seed: int = 0
     drain: bool = False
+    session_experience: bool = True
     progress: bool = True
     family: OperatorFamily = field(default_factory=OperatorFamily)
     demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
@@ -155,8 +161,11 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
         ops = (torch.arange(n, device=dev) + n_trials) % cfg.num_operators
         operator_of[worlds] = ops
         trial_of[worlds] = torch.arange(n, device=dev) + n_trials
-        experience = trials_per_op[ops].clone()
-        trials_per_op.index_add_(0, ops, torch.ones_like(ops))
+        if cfg.session_experience:
+            experience = trial_of[worlds] // cfg.num_operators
+        else:
+            experience = trials_per_op[ops].clone()
+            trials_per_op.index_add_(0, ops, torch.ones_like(ops))
         agent.begin(worlds, x0, people.take(ops), experience)
         start_of[worlds] = x0
         k[worlds] = 0
