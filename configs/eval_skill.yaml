@@ -12,6 +12,7 @@ teachers:              # policy=teachers: the people of a recording session (as 
   seed: 0              # record_demos.py's seed: the same people as that session
   num_operators: 12
   session_trials: 1026 # experience drawn over a session this long (1000 kept demos of the hasty family)
+  experience_from: null  # a dataset: each trial's person and experience drawn from its training demos' instead
 train_first: false     # sweeps: train into this run folder first (needs the train_skill keys, configs/sweep/)
 seed: 0                # the one seed: held-out starts and the policy's sampling derive from it
 threads: 2

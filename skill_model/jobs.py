@@ -22,7 +22,7 @@ from skill_model.model import ModelConfig
 from skill_model.params import budget_for_k, count_parameters, units_for_budget
 from skill_model.plateaus import write_distance_curves
 from skill_model.policy import SkillPolicy
-from skill_model.teachers import TeacherPolicy
+from skill_model.teachers import TeacherPolicy, recorded_people
 from skill_model.training import TrainConfig, train
 from warp_assembly.demos.dataset import DemoDataset, load_demos
 from warp_assembly.demos.demonstrator import DemonstratorConfig
@@ -121,6 +121,12 @@ def _starts(task, kind: str, n: int, seed: int) -> torch.Tensor:
     raise ValueError(f"eval.starts must be 'mixed' or 'fixed', got {kind!r}")
 
 
+def _recorded_people(cfg: DictConfig):
+    """``cfg.teachers.experience_from``'s training demos' (person, experience) pairs, or None."""
+    path = cfg.teachers.get("experience_from")
+    return None if path is None else recorded_people(to_absolute_path(str(path)))
+
+
 def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: float, record_worlds: int):
     """One closed-loop evaluation from ``starts``: of ``model`` at output ``strength`` (cfg.eval's other
     settings), or of the teachers when ``model`` is None (``policy=teachers``)."""
@@ -130,7 +136,8 @@ def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: floa
         policy = TeacherPolicy(task, batch, OperatorFamily(**OmegaConf.to_container(cfg.operator)),
                                num_operators=int(cfg.teachers.num_operators),
                                session_trials=int(cfg.teachers.session_trials), seed=int(cfg.teachers.seed),
-                               demonstrator=DemonstratorConfig(frame_dt=task.sim_params.frame_dt), device=str(cfg.device))
+                               demonstrator=DemonstratorConfig(frame_dt=task.sim_params.frame_dt), device=str(cfg.device),
+                               recorded=_recorded_people(cfg))
     else:
         hold = int(ev.hold) if ev.hold is not None else int(model.config.stride)
         policy = SkillPolicy(model, num_worlds=batch, mode=str(ev.mode), hold=hold, strength=strength,

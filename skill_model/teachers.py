@@ -7,10 +7,14 @@ the recorded demonstrations flatter the teachers, because a recording keeps only
 :class:`~skill_model.evaluation.Policy` protocol: the people a recording session with ``seed`` draws
 (operator family, count), each trial given to operator ``trial mod N`` as in the session, and each person's
 experience drawn uniformly over what they had during a session of ``session_trials`` trials (Fig. 5.2:
-people speed up with practice).
+people speed up with practice) — or, with ``recorded``, each trial's person and experience drawn from those of a
+dataset's demonstrations (:func:`recorded_people`), the teachers as they were when they recorded it.
 """
 
 from __future__ import annotations
+
+import math
+import os
 
 import torch
 
@@ -35,11 +39,14 @@ class TeacherPolicy:
         demonstrator: run-wide settings (latency buffer, per-trial scales); ``frame_dt`` must be the
             simulator's.
         device: torch device of the demonstrators.
+        recorded: ``(operators, experience)``, (M,) person ids and (M,) trials done before, of recorded
+            demonstrations (:func:`recorded_people`): each trial draws one pair uniformly instead of
+            ``trial mod N`` and a uniform experience.
     """
 
     def __init__(self, task: AssemblyTask, num_worlds: int, family: OperatorFamily, num_operators: int = 12,
                  session_trials: int = 1026, seed: int = 0, demonstrator: DemonstratorConfig | None = None,
-                 device: str = "cpu"):
+                 device: str = "cpu", recorded: tuple[torch.Tensor, torch.Tensor] | None = None):
         if num_worlds < 1 or num_operators < 1 or session_trials < 1:
             raise ValueError(f"num_worlds, num_operators and session_trials must be >= 1, got {num_worlds}, "
                              f"{num_operators}, {session_trials}")
@@ -59,6 +66,15 @@ class TeacherPolicy:
         self._agent = HumanLikeDemonstrator(plan, device_model, self.num_worlds, self._gen,
                                             demonstrator or DemonstratorConfig(), device=dev)
         self._device = dev
+        self._recorded = None
+        if recorded is not None:
+            ops, done = (torch.as_tensor(t, device=dev) for t in recorded)
+            if ops.ndim != 1 or ops.shape != done.shape or len(ops) == 0:
+                raise ValueError(f"recorded must be two matching non-empty (M,) tensors, got {tuple(ops.shape)}, "
+                                 f"{tuple(done.shape)}")
+            if int(ops.min()) < 0 or int(ops.max()) >= self.num_operators or bool((done < 0).any()):
+                raise ValueError(f"recorded person ids must lie in [0, {self.num_operators}) and experience >= 0")
+            self._recorded = (ops.long(), done.float())
         self._trials = 0
         self._begin = True
 
@@ -73,9 +89,24 @@ class TeacherPolicy:
         if self._begin:
             B = self.num_worlds
             worlds = torch.arange(B, device=self._device)
-            operators = (worlds + self._trials) % self.num_operators
-            experience = torch.randint(0, self.max_experience, (B,), generator=self._experience_gen, device=self._device)
+            if self._recorded is None:
+                operators = (worlds + self._trials) % self.num_operators
+                experience = torch.randint(0, self.max_experience, (B,), generator=self._experience_gen,
+                                           device=self._device)
+            else:
+                pick = torch.randint(0, len(self._recorded[0]), (B,), generator=self._experience_gen, device=self._device)
+                operators, experience = self._recorded[0][pick], self._recorded[1][pick]
             self._agent.begin(worlds, x.to(self._device), self.people.take(operators), experience)
             self._trials += B
             self._begin = False
         return self._agent.act(x, x_dot)
+
+
+def recorded_people(dataset: str | os.PathLike, mask: str | None = "train") -> tuple[torch.Tensor, torch.Tensor]:
+    """``(operators, experience)`` of a dataset's demonstrations (``mask``'s): (M,) person ids and (M,) trials
+    each person had done before, recovered from the recorded experience ``1 - exp(-n / learning_trials)``."""
+    from warp_assembly.demos.dataset import load_demos
+
+    people = [d.meta["operator"] for d in load_demos(dataset, mask=mask).demos]
+    done = [-p["learning_trials"] * math.log1p(-min(p["experience"], 1.0 - 1e-12)) for p in people]
+    return torch.tensor([int(p["id"]) for p in people]), torch.tensor(done)

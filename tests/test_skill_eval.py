@@ -245,3 +245,27 @@ def test_teachers_in_closed_loop_act_exactly_as_in_their_recording():
     d = min(first, key=lambda d: len(d.f_h))
     settle = RecordConfig().settle_frames  # the demo goes on for these frames after its first successful one
     assert result.time_to_success[d.meta["trial"]] == pytest.approx(d.meta["duration_s"] - (settle - 1) * 0.01, abs=1e-6)
+
+
+def test_teachers_can_be_the_people_of_a_recording_as_they_were(tmp_path):
+    """``recorded_people`` reads each training demo's person and trials-done back from a dataset (trial j of person
+    j mod N comes after j // N of theirs); a ``TeacherPolicy`` given them draws every trial's pair from those."""
+    from skill_model.teachers import TeacherPolicy, recorded_people
+    from warp_assembly.demos.dataset import make_env_args, write_demos
+    from warp_assembly.demos.operators import OperatorFamily
+    from warp_assembly.demos.recorder import RecordConfig, record_demos
+
+    task = make_task("toy_brick")
+    demos, _ = record_demos(task, RecordConfig(num_demos=4, num_worlds=6, num_operators=2, seed=3, progress=False))
+    write_demos(tmp_path / "d.hdf5", demos, make_env_args(task.name, task.sim_params.to_dict()), valid_fraction=0.0)
+    ops, done = recorded_people(tmp_path / "d.hdf5", mask=None)
+    trials = torch.tensor([d.meta["trial"] for d in demos])
+    assert torch.equal(ops, trials % 2)
+    torch.testing.assert_close(done, (trials // 2).float(), atol=1e-3, rtol=0)
+    teachers = TeacherPolicy(task, 8, OperatorFamily(), num_operators=2, seed=3, recorded=(ops[:1], done[:1]))
+    teachers.act(heldout_starts(task, 8, 0), torch.zeros(8, 6), torch.zeros(8, 6))
+    person = teachers.people.take(ops[:1])
+    expected = 1.0 - torch.exp(-done[:1].float() / person.learning_trials)
+    torch.testing.assert_close(teachers._agent.experience, expected.expand(8))
+    with pytest.raises(ValueError, match="person ids"):
+        TeacherPolicy(task, 2, OperatorFamily(), num_operators=2, recorded=(torch.tensor([2]), torch.tensor([0.0])))
