@@ -210,10 +210,12 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                 jobs.append(_decoding_job(out, family, sweep_dir, values, seeds, evaluation, threads, launch))
                 if 4 in [int(k) for k in values]:
                     jobs.append(_execution_job(out, family, sweep_dir, seeds, size["eval"], threads, launch))
-        # the imitation-fidelity baseline: the demonstrators themselves on each training seed's starts
+        # the imitation-fidelity baseline: the demonstrators themselves on each training seed's starts, each
+        # trial's person with the experience one of the training demos was recorded with
         job_out = out / "5.1" / f"teachers_{family}"
         jobs.append(SeededMultirun(f"teachers_{family}", "5.1", "ours (fidelity)", (
-            "scripts/eval_skill.py", "--multirun", "policy=teachers", f"operator={family}", f"threads={threads}",
+            "scripts/eval_skill.py", "--multirun", "policy=teachers", f"operator={family}",
+            f"teachers.experience_from={dataset_path(out, family)}", f"threads={threads}",
             *eval_plain, *common,
             f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"), job_out, seeds=seeds))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""

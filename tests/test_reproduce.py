@@ -158,6 +158,8 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
                    "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "sweep_padding_alone_hasty", "teachers_default",
                    "execution_default", "execution_hasty", "demos_drained_default", "analyze_drained_hasty"):
         assert needed in names
+    teachers = next(j for j in jobs if j.name == "teachers_default")  # the people as they recorded the demos
+    assert f"teachers.experience_from={tmp_path}/data/demos_toy_brick_default.hdf5" in teachers.argv
     decoding = next(j for j in jobs if j.name == "decoding_default")  # after the models it decodes
     assert names.index("decoding_default") == names.index("sweep_k_default") + 1
     assert "eval.mode=mean" in decoding.argv and "+k=1,2,4,8,16,32" in decoding.argv
