@@ -12,8 +12,8 @@ num_operators: 12        # people in the session; trial j goes to operator j mod
 max_duration_s: 60.0     # a trial not assembled by then is discarded
 settle_frames: 10        # frames recorded after success (still assembled on the last one)
 seed: 0
-drain: false             # true: once enough succeeded, let the running trials end and keep the first num_demos by
-                         # trial, so no slow trial is cut off (durations uncensored); false keeps older datasets as they were
+drain: true              # once enough succeeded, let the running trials end and keep the first num_demos by trial,
+                         # so no slow trial is cut off; false: stop at once, as datasets recorded before 2026-12-17
 session_experience: true # trial j's person has done j // num_operators trials before it; false: as recorded before
                          # 2026-12-17, when a batch's trials all saw the count before the batch (the first num_worlds: novices)
 dataset: data/demos_${task.name}.hdf5   # relative to the launch directory; appended to

@@ -167,7 +167,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                    f"num_worlds={rec['num_worlds']}", f"num_operators={rec['num_operators']}",
                    f"max_duration_s={rec['max_duration_s']}", f"seed={rec.get('seed', 0)}")
         jobs.append(Job(f"demos_{family}", "data", "Fig. 5.1", (
-            *session, f"drain={_hydra_value(bool(rec.get('drain', False)))}",
+            *session, f"drain={_hydra_value(bool(rec.get('drain', True)))}",
             f"session_experience={_hydra_value(bool(rec.get('session_experience', True)))}", f"dataset={dataset_path(out, family)}",
             f"hydra.run.dir={out / 'data' / family}"), out / "data" / family))
         # the training demos' figures (Fig. 3.8-3.12, 5.1, 5.2) and how ambiguous their f_h is (section 3.2.4)

@@ -197,7 +197,8 @@ def test_draining_keeps_the_first_successes_in_trial_order_not_the_first_to_fini
     quickest trials; draining lets every started trial end and keeps the three lowest-numbered successes, so
     slow trials are not cut off. Both runs are the same session until the third success: each of its kept trials
     also succeeds when drained, so the drained indices are no larger, one by one."""
-    cfg = RecordConfig(num_demos=3, num_worlds=8, num_operators=8, max_duration_s=40.0, seed=3, progress=False)
+    cfg = RecordConfig(num_demos=3, num_worlds=8, num_operators=8, max_duration_s=40.0, seed=3, progress=False,
+                       drain=False)
     sim = AssemblySim(toy_fixed, 8)
     cut, _ = record_demos(toy_fixed, cfg, sim=sim)
     streamed: list = []

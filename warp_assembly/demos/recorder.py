@@ -38,7 +38,8 @@ class RecordConfig:
     ``drain``: once enough trials have succeeded, start no new ones, let the trials in progress finish and keep
     the first ``num_demos`` successes in order of trial. Without it the session stops the moment it has enough,
     which cuts off the long trials still running — the late trials kept are biased short, and so are the
-    durations (a person recording one trial after another loses none). Off by default: it changes the datasets.
+    durations (a person recording one trial after another loses none). ``False`` reproduces the datasets
+    recorded before 2026-12-17.
 
     ``session_experience``: trial ``j`` (of person ``j mod num_operators``) comes after that person's ``j //
     num_operators`` earlier trials, however many worlds run at once. ``False`` reproduces the datasets recorded
@@ -52,7 +53,7 @@ class RecordConfig:
     max_duration_s: float = 60.0
     settle_frames: int = 10
     seed: int = 0
-    drain: bool = False
+    drain: bool = True
     session_experience: bool = True
     progress: bool = True
     family: OperatorFamily = field(default_factory=OperatorFamily)
