@@ -168,8 +168,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                    f"max_duration_s={rec['max_duration_s']}", f"seed={rec.get('seed', 0)}")
         jobs.append(Job(f"demos_{family}", "data", "Fig. 5.1", (
             *session, f"drain={_hydra_value(bool(rec.get('drain', True)))}",
-            f"session_experience={_hydra_value(bool(rec.get('session_experience', True)))}", f"dataset={dataset_path(out, family)}",
-            f"hydra.run.dir={out / 'data' / family}"), out / "data" / family))
+            f"session_experience={_hydra_value(bool(rec.get('session_experience', True)))}",
+            f"dataset={dataset_path(out, family)}", f"hydra.run.dir={out / 'data' / family}"), out / "data" / family))
         # the training demos' figures (Fig. 3.8-3.12, 5.1, 5.2) and how ambiguous their f_h is (section 3.2.4)
         job_out = out / "data" / f"analysis_{family}"
         jobs.append(Job(f"analyze_{family}", "data", "Fig. 3.9", (
@@ -180,8 +180,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         # training datasets of reduced and full were recorded without either, configs/reproduce.yaml)
         drained = dataset_path(out, f"{family}_drained")
         jobs.append(Job(f"demos_drained_{family}", "data", "Fig. 5.2", (
-            *session, "drain=true", "session_experience=true", f"dataset={drained}", f"hydra.run.dir={out / 'data' / f'{family}_drained'}"),
-            out / "data" / f"{family}_drained"))
+            *session, "drain=true", "session_experience=true", f"dataset={drained}",
+            f"hydra.run.dir={out / 'data' / f'{family}_drained'}"), out / "data" / f"{family}_drained"))
         job_out = out / "data" / f"analysis_drained_{family}"
         jobs.append(Job(f"analyze_drained_{family}", "data", "Fig. 5.2", (
             "scripts/analyze_dataset.py", f"dataset={drained}", "mask=train", "modes_queries=0",

@@ -107,6 +107,10 @@ def recorded_people(dataset: str | os.PathLike, mask: str | None = "train") -> t
     each person had done before, recovered from the recorded experience ``1 - exp(-n / learning_trials)``."""
     from warp_assembly.demos.dataset import load_demos
 
-    people = [d.meta["operator"] for d in load_demos(dataset, mask=mask).demos]
+    demos = load_demos(dataset, mask=mask).demos
+    if not demos or any("id" not in (d.meta.get("operator") or {}) for d in demos):
+        raise ValueError(f"{dataset}: recorded_people needs demos of record_demos.py's scripted operators (their "
+                         "meta['operator'] with id, experience and learning_trials); a teleoperated set has none")
+    people = [d.meta["operator"] for d in demos]
     done = [-p["learning_trials"] * math.log1p(-min(p["experience"], 1.0 - 1e-12)) for p in people]
     return torch.tensor([int(p["id"]) for p in people]), torch.tensor(done)
