@@ -33,7 +33,8 @@ def _small_copy(src: Path, dst: Path, max_width: int = 760) -> None:
 def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path: Path, size: str, size_cfg: dict,
                  command: str, figures_dir: Path | None = None, wall_s: float | None = None,
                  version: str | None = None) -> Path:
-    """Write the results page to ``path``; figures are copied to ``figures_dir`` (default: next to it).
+    """Write the results page to ``path``; figures are copied to ``figures_dir`` (default: next to it), whose
+    other PNGs are removed (figures of findings now withheld or gone).
 
     The page states the size it was made at, the command that regenerates it, a count of verdicts, one
     table row per finding (thesis, ours with 95 % intervals, verdict, the rule behind it) and each job's
@@ -68,7 +69,7 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
         lines.append(f"| {f.section} | {f.figure} | {_cell(f.thesis)} | {_cell(f.ours)} | **{f.verdict}** | "
                      f"{_cell(f.evidence)} |")
     lines += ["", "## Figures", ""]
-    seen = set()
+    seen, written = set(), set()
     for f in findings:
         for png in f.figures:
             if png in seen or not png.is_file():
@@ -76,9 +77,13 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
             seen.add(png)
             name = f"{f.key.replace(':', '_')}_{png.stem}.png"
             _small_copy(png, figures_dir / name)
+            written.add(name)
             rel = Path(os.path.relpath(figures_dir / name, path.parent))
             lines.append(f"**{f.figure}** ({f.key}): ![{f.key}]({rel.as_posix()})")
             lines.append("")
+    for stale in figures_dir.glob("*.png"):  # the folder holds this page's figures only (a withheld finding's go)
+        if stale.name not in written:
+            stale.unlink()
     lines += ["## Jobs", "",
               "Wall time: the runs that finished the job (a run killed half-way records none). Model time: what its "
               "finished models took to train and evaluate, read from their files — the sum, and the longest one "

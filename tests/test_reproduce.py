@@ -395,6 +395,25 @@ def test_model_time_is_read_from_the_models_files_and_survives_a_killed_run(tmp_
     assert "| sweep_k_default | 5.1 | pending | 2 / 4 | — | 450, 325 | — |" in page.read_text()
 
 
+def test_the_pages_figure_folder_holds_only_its_figures(tmp_path):
+    """A finding withheld on the next page takes its copied figure with it."""
+    from PIL import Image
+
+    from reproduction.findings import Finding, withhold_unfinished
+    from reproduction.report import write_report
+
+    png = tmp_path / "summary.png"
+    Image.new("RGB", (20, 10)).save(png)
+    f = Finding("quality_sim:default", "5.1.6", "Fig. 5.7", "thesis", "ours", "holds", figures=[png],
+                jobs=("sweep_quality_default",))
+    figures = tmp_path / "figures"
+    write_report([f], [], tmp_path / "r.md", "full", {}, "cmd", figures_dir=figures)
+    assert [p.name for p in figures.glob("*.png")] == ["quality_sim_default_summary.png"]
+    write_report([withhold_unfinished(f, {"sweep_quality_default"})], [], tmp_path / "r.md", "full", {}, "cmd",
+                 figures_dir=figures)
+    assert not list(figures.glob("*.png")) and "![" not in (tmp_path / "r.md").read_text()
+
+
 def test_sweeps_run_side_by_side_when_asked_and_keep_their_order(tmp_path):
     """parallel_sweeps > 1 (a cluster launcher): consecutive seeded multiruns at once; other jobs one by one."""
     from reproduction.plan import Job, SeededMultirun
