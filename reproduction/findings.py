@@ -454,7 +454,7 @@ def check_dataset(root: Path, family: str) -> list[Finding]:
 def check_execution(root: Path, family: str) -> Finding:
     """Fig. 5.3: the thesis' skill (k = 4) from the thesis' fixed start, and where its goal distance plateaus
     (the ``execution_<family>`` job's curves, :mod:`skill_model.plateaus`)."""
-    lo_band, hi_band = THESIS_PLATEAUS_MM
+    far_band, near_band = THESIS_PLATEAUS_MM
     f = Finding(f"execution:{family}", "5.1.2", "Fig. 5.3", "The skill assembles from the fixed start; its goal "
                 f"distance plateaus slightly over 10 mm and around 5 mm, where the part jams ({family} operators)",
                 jobs=(f"sweep_k_{family}", f"execution_{family}"))
@@ -475,8 +475,8 @@ def check_execution(root: Path, family: str) -> Finding:
               f"stalled at {', '.join(f'{p:g}' for p in top) or '—'} mm (stalled {profile.stalled_s.sum():.1f} s per "
               "rollout in all)")
     parts = {"assembles from the fixed start": rate.value > 0,
-             f"a plateau at {hi_band[0]:g}-{hi_band[1]:g} mm": in_band(hi_band),
-             f"a plateau at {lo_band[0]:g}-{lo_band[1]:g} mm": in_band(lo_band)}
+             f"a plateau at {far_band[0]:g}-{far_band[1]:g} mm": in_band(far_band),
+             f"a plateau at {near_band[0]:g}-{near_band[1]:g} mm": in_band(near_band)}
     f.verdict = _verdict(list(parts.values()))
     f.evidence = ("; ".join(f"{k}: {'yes' if v else 'no'}" for k, v in parts.items()) + ". Rule: success within "
                   f"{short} above 0, and the three most stalled 1-mm bands (local maxima of the time the distance "
