@@ -127,9 +127,11 @@ def _recorded_people(cfg: DictConfig):
     return None if path is None else recorded_people(to_absolute_path(str(path)))
 
 
-def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: float, record_worlds: int):
+def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: float, record_worlds: int,
+              recorded=None):
     """One closed-loop evaluation from ``starts``: of ``model`` at output ``strength`` (cfg.eval's other
-    settings), or of the teachers when ``model`` is None (``policy=teachers``)."""
+    settings), or of the teachers when ``model`` is None (``policy=teachers``; ``recorded``: their people's
+    (person, experience) pairs, :func:`_recorded_people`)."""
     ev = cfg.eval
     batch = min(int(ev.batch), len(starts))
     if model is None:
@@ -137,7 +139,7 @@ def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: floa
                                num_operators=int(cfg.teachers.num_operators),
                                session_trials=int(cfg.teachers.session_trials), seed=int(cfg.teachers.seed),
                                demonstrator=DemonstratorConfig(frame_dt=task.sim_params.frame_dt), device=str(cfg.device),
-                               recorded=_recorded_people(cfg))
+                               recorded=recorded)
     else:
         hold = int(ev.hold) if ev.hold is not None else int(model.config.stride)
         policy = SkillPolicy(model, num_worlds=batch, mode=str(ev.mode), hold=hold, strength=strength,
@@ -183,7 +185,8 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     task = make_task(cfg.task.name, **OmegaConf.to_container(cfg.task.kwargs))
     ev = cfg.eval
     starts = _starts(task, str(ev.starts), int(ev.rollouts), int(cfg.seed))
-    policy, result = _rollouts(cfg, model, task, starts, float(ev.strength), int(ev.record_worlds))
+    recorded = _recorded_people(cfg) if model is None else None  # read the dataset once for every evaluation
+    policy, result = _rollouts(cfg, model, task, starts, float(ev.strength), int(ev.record_worlds), recorded)
     limit = max(result.limits)
     summaries = {f"{lim:g}s": result.summary(lim) for lim in result.limits}
     _write_rollouts(result, out_dir / "rollouts.csv")
@@ -196,7 +199,7 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     for v in ev.get("variants") or []:
         v_starts = _starts(task, str(v.get("starts", ev.starts)), int(v.get("rollouts", ev.rollouts)), int(cfg.seed))
         v_strength = float(v.get("strength", ev.strength))
-        _, v_result = _rollouts(cfg, model, task, v_starts, v_strength, 0)
+        _, v_result = _rollouts(cfg, model, task, v_starts, v_strength, 0, recorded)
         _write_rollouts(v_result, out_dir / f"rollouts_{v.name}.csv")
         variants[str(v.name)] = {"starts": str(v.get("starts", ev.starts)), "rollouts": v_result.rollouts,
                                  "strength": v_strength, "wall_s": v_result.wall_s,
