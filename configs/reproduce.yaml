@@ -53,7 +53,8 @@ sizes:
     description: "the issue's full size: 1000 demonstrations per operator family, 20 000 iterations (patience 8), 3 training seeds, 500 mixed starts plus 30 from the fixed start, 1000 controller trials."
     docs_page: results_full.md             # with docs=DIR: DIR/results_full.md, figures in DIR/figures/results_full/
     demos: {default: 1000, hasty: 1000}
-    record: {num_worlds: 512, num_operators: 12, max_duration_s: 60, drain: false, session_experience: false}  # as reduced
+    # the recorder's defaults (drained, experience in session order): Fig. 5.2 reads the training session itself
+    record: {num_worlds: 512, num_operators: 12, max_duration_s: 60}
     sweep_families: [default, hasty]
     seeds: [0, 2, 3]               # seed 1 screened the strength and datasets (docs/skill_studies.md): never reported
     train: {iterations: 20000, patience: 8}

@@ -403,19 +403,21 @@ THESIS_MEDIAN_DEMO_S, MEDIAN_BAND = 18.0, (12.0, 27.0)
 THESIS_PLATEAUS_MM = ((10.0, 13.0), (4.0, 6.0))
 
 
-def check_dataset(root: Path, family: str) -> list[Finding]:
+def check_dataset(root: Path, family: str, training_drained: bool = False) -> list[Finding]:
     """Fig. 5.1 (the dataset, its durations and quality quartiles) from the ``analyze_<family>`` job's summary of
-    the training demonstrations, and Fig. 5.2 (the operators' learning effect) from the same session drained
-    (``analyze_drained_<family>``): a session stopped at its target cuts off the slow trials still running, so its
+    the training demonstrations, and Fig. 5.2 (the operators' learning effect) from a drained session with each
+    person's experience in session order: the training session itself when ``training_drained``
+    (:func:`reproduction.plan.training_session_drained`), else the same session recorded so
+    (``analyze_drained_<family>``). A session stopped at its target cuts off the slow trials still running, so its
     late trials look quick whether or not anyone learnt (:class:`warp_assembly.demos.recorder.RecordConfig`)."""
+    session_job = f"analyze_{family}" if training_drained else f"analyze_drained_{family}"
     f1 = Finding(f"dataset:{family}", "5.1.1", "Fig. 5.1", "1155 training and 101 evaluation demonstrations, ≈ 7 h "
                  f"10 min of assembly, median ≈ {THESIS_MEDIAN_DEMO_S:g} s, split into quality quarters at the duration "
                  f"quartiles Q1-Q3 ({family} operators)", jobs=(f"analyze_{family}",))
     f2 = Finding(f"learning:{family}", "5.1.1", "Fig. 5.2", "Growing experience with the teach device decreases the "
-                 f"average duration of assembly over the order of recording ({family} operators)",
-                 jobs=(f"analyze_drained_{family}",))
+                 f"average duration of assembly over the order of recording ({family} operators)", jobs=(session_job,))
     r = _json(root / "data" / f"analysis_{family}" / "results.json")
-    drained_dir = root / "data" / f"analysis_drained_{family}"
+    drained_dir = root / "data" / (f"analysis_{family}" if training_drained else f"analysis_drained_{family}")
     drained = _json(drained_dir / "results.json")
     if r:
         med, (q1, q2, q3) = r["duration_s"]["median"], r["duration_quartiles_s"]
@@ -424,24 +426,25 @@ def check_dataset(root: Path, family: str) -> list[Finding]:
         f1.ours = (f"{r['demos']} training demonstrations ({masks.get('valid', '—')} more held out), "
                    f"{r['total_duration_s'] / 3600:.1f} h of assembly, median {med:.1f} s, Q1-Q3 {q1:.1f} / "
                    f"{q2:.1f} / {q3:.1f} s; quarters of {quarters} demos")
-        if drained:
+        if drained and not training_drained:
             f1.ours += f" (the session drained: median {drained['duration_s']['median']:.1f} s)"
         f1.verdict = _verdict([MEDIAN_BAND[0] <= med <= MEDIAN_BAND[1]])
         f1.evidence = (f"Rule: the training demonstrations' median duration within {MEDIAN_BAND[0]:g}-"
                        f"{MEDIAN_BAND[1]:g} s (the thesis' {THESIS_MEDIAN_DEMO_S:g} s, −⅓ … +½). The demonstrators "
-                       "are simulated people (docs/demonstrators.md); the hasty family is ours and faster by design. "
-                       "The session stopped at its target, cutting off the slow trials still running: its durations "
-                       "are biased short against the drained session's.")
+                       "are simulated people (docs/demonstrators.md); the hasty family is ours and faster by design."
+                       + ("" if training_drained else " The session stopped at its target, cutting off the slow "
+                          "trials still running: its durations are biased short against the drained session's."))
         f1.figures = [p for p in (root / "data" / f"analysis_{family}" / "durations.png",) if p.is_file()]
     trend = (drained or {}).get("duration_trend") or {}
     if trend.get("spearman_rho_ci"):
         lo, hi = trend["spearman_rho_ci"]
+        session = "training" if training_drained else "drained"
         f2.ours = (f"Spearman ρ(order of recording, duration) = {trend['spearman_rho']:.2f} [{lo:.2f}, {hi:.2f}] over "
-                   f"{drained['demos']} demonstrations of the drained session; first quarter "
+                   f"{drained['demos']} demonstrations of the {session} session; first quarter "
                    f"{trend['first_quarter_mean_s']:.1f} s → last quarter {trend['last_quarter_mean_s']:.1f} s")
         f2.verdict = _verdict([hi < 0])
-        cut = ((r or {}).get("duration_trend") or {})
-        f2.evidence = ("Rule: ρ's 95 % bootstrap interval (over demonstrations) lies below 0, on the session drained "
+        cut = {} if training_drained else ((r or {}).get("duration_trend") or {})
+        f2.evidence = ("Rule: ρ's 95 % bootstrap interval (over demonstrations) lies below 0, on a session drained "
                        "(every trial it started ran to its end). The simulated people learn by construction "
                        "(docs/demonstrators.md); the check is whether it shows through the varying starts."
                        + (f" The training dataset, cut off at its target, gives ρ = {cut['spearman_rho']:.2f} "
@@ -774,14 +777,18 @@ def withhold_unfinished(f: Finding, unfinished: Collection[str]) -> Finding:
                    "from part of a sweep (fewer seeds or settings than the size's).", jobs=f.jobs)
 
 
-def all_findings(root: Path, families: Sequence[str], unfinished: Collection[str] = ()) -> list[Finding]:
+def all_findings(root: Path, families: Sequence[str], unfinished: Collection[str] = (),
+                 training_drained: bool = False) -> list[Finding]:
     """Every finding of chapter 5 for a reproduction folder, in thesis order.
+
+    ``training_drained``: the training sessions were drained with experience in session order
+    (:func:`reproduction.plan.training_session_drained`), so Fig. 5.2 reads them (:func:`check_dataset`).
 
     ``unfinished``: names of the plan's jobs not done (:attr:`reproduction.plan.Job.done` false); the findings
     that read any of them are reported "not run" (:func:`withhold_unfinished`).
     """
     out = []
     for family in families:
-        out += [*check_dataset(root, family), check_modes(root, family), check_execution(root, family),
+        out += [*check_dataset(root, family, training_drained), check_modes(root, family), check_execution(root, family),
                 *check_sweeps(root, family)]
     return [withhold_unfinished(f, unfinished) for f in out + check_fdcc(root) + check_controllers(root)]

@@ -43,7 +43,9 @@ CONTROLLERS = {"toy_brick": ("toy_brick", "Fig. 5.23-5.24"), "satellite": ("sate
 
 @dataclass(frozen=True)
 class Job:
-    """One script run: ``argv`` (script path first) into ``out``; finished when ``out/marker`` exists."""
+    """One script run: ``argv`` (script path first) into ``out``; finished when ``out/marker`` exists, and every
+    file of ``products`` that later jobs read from outside ``out`` (a dataset): a folder restored from the results
+    archive (:mod:`reproduction.archive`) without its dataset is run again."""
 
     name: str
     section: str
@@ -51,10 +53,11 @@ class Job:
     argv: tuple[str, ...]
     out: Path
     marker: str = "results.json"
+    products: tuple[Path, ...] = ()
 
     @property
     def done(self) -> bool:
-        return (self.out / self.marker).is_file()
+        return (self.out / self.marker).is_file() and all(p.is_file() for p in self.products)
 
     def command(self) -> list[str]:
         """The command line, run from the repository root."""
@@ -149,6 +152,13 @@ def dataset_path(out: Path, family: str) -> Path:
     return out / "data" / f"demos_toy_brick_{family}.hdf5"
 
 
+def training_session_drained(record: Mapping) -> bool:
+    """Whether a size's training sessions (its ``record`` settings) were drained, each person's experience in
+    session order (both :class:`warp_assembly.demos.recorder.RecordConfig` defaults): then they show the people's
+    learning as recorded, and no separate drained session is needed for Fig. 5.2."""
+    return bool(record.get("drain", True)) and bool(record.get("session_experience", True))
+
+
 def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 2, threads: int = 1) -> list[Job]:
     """All jobs of ``size`` (one entry of ``configs/reproduce.yaml``'s ``sizes``) writing below ``out``.
 
@@ -169,19 +179,23 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         jobs.append(Job(f"demos_{family}", "data", "Fig. 5.1", (
             *session, f"drain={_hydra_value(bool(rec.get('drain', True)))}",
             f"session_experience={_hydra_value(bool(rec.get('session_experience', True)))}",
-            f"dataset={dataset_path(out, family)}", f"hydra.run.dir={out / 'data' / family}"), out / "data" / family))
+            f"dataset={dataset_path(out, family)}", f"hydra.run.dir={out / 'data' / family}"), out / "data" / family,
+            products=(dataset_path(out, family),)))
         # the training demos' figures (Fig. 3.8-3.12, 5.1, 5.2) and how ambiguous their f_h is (section 3.2.4)
         job_out = out / "data" / f"analysis_{family}"
         jobs.append(Job(f"analyze_{family}", "data", "Fig. 3.9", (
             "scripts/analyze_dataset.py", f"dataset={dataset_path(out, family)}", "mask=train",
             *_overrides("", size.get("analysis") or {}), f"hydra.run.dir={job_out}"), job_out))
+        if training_session_drained(rec):
+            continue  # Fig. 5.2 reads the training session itself
         # Fig. 5.2's learning effect from the same session drained (no slow trial cut off at the end) and with each
-        # person's experience in session order, as people recording one trial after another would leave it (the
-        # training datasets of reduced and full were recorded without either, configs/reproduce.yaml)
+        # person's experience in session order, as people recording one trial after another would leave it (a size
+        # that pins the old recorder, configs/reproduce.yaml, records its training datasets without either)
         drained = dataset_path(out, f"{family}_drained")
         jobs.append(Job(f"demos_drained_{family}", "data", "Fig. 5.2", (
             *session, "drain=true", "session_experience=true", f"dataset={drained}",
-            f"hydra.run.dir={out / 'data' / f'{family}_drained'}"), out / "data" / f"{family}_drained"))
+            f"hydra.run.dir={out / 'data' / f'{family}_drained'}"), out / "data" / f"{family}_drained",
+            products=(drained,)))
         job_out = out / "data" / f"analysis_drained_{family}"
         jobs.append(Job(f"analyze_drained_{family}", "data", "Fig. 5.2", (
             "scripts/analyze_dataset.py", f"dataset={drained}", "mask=train", "modes_queries=0",

@@ -27,7 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.results import write_json
 from reproduction.findings import all_findings
-from reproduction.plan import make_plan
+from reproduction.plan import make_plan, training_session_drained
 from reproduction.report import write_report
 from reproduction.runner import Outcome, run_jobs
 
@@ -53,8 +53,9 @@ def main(cfg: DictConfig) -> None:
     by_name = {o.job.name: o for o in ran}
     outcomes = [by_name.get(j.name) or Outcome(j, "done" if j.done else "pending", 0.0, out / "logs" / f"{j.name}.log")
                 for j in plan]
-    findings = all_findings(out, size["sweep_families"], unfinished={o.job.name for o in outcomes if o.status in
-                                                                      ("failed", "pending")})
+    findings = all_findings(out, size["sweep_families"],
+                            unfinished={o.job.name for o in outcomes if o.status in ("failed", "pending")},
+                            training_drained=training_session_drained(size["record"]))
     command = " ".join(["python scripts/reproduce.py", *sys.argv[1:]])
     wall = time.perf_counter() - t0
     pages = [write_report(findings, outcomes, out / "results.md", cfg.size, size, command, wall_s=wall)]

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from reproduction.findings import all_findings, check_modes, check_sweeps, teachers_rates
-from reproduction.plan import make_plan
+from reproduction.plan import make_plan, training_session_drained
 from reproduction.stats import bootstrap_rate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -156,8 +156,20 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     for needed in ("demos_default", "demos_hasty", "analyze_default", "analyze_hasty", "sweep_k_default", "sweep_quality_hasty", "heatmaps", "timing",
                    "fig5_15_waypoints", "fig5_19_compliance", "stability_map", "controller_satellite",
                    "sweep_wrench_noise_hasty", "sweep_start_padding_hasty", "sweep_padding_alone_hasty", "teachers_default",
-                   "execution_default", "execution_hasty", "demos_drained_default", "analyze_drained_hasty"):
+                   "execution_default", "execution_hasty"):
         assert needed in names
+    # full records its training sessions drained, in session order: no second session for Fig. 5.2; reduced, which
+    # pins the old recorder, records one beside its training session
+    assert not [n for n in names if "drained" in n]
+    reduced = [j.name for j in make_plan(sizes["reduced"], tmp_path)]
+    assert {"demos_drained_default", "analyze_drained_hasty"} <= set(reduced)
+    demos = next(j for j in jobs if j.name == "demos_default")  # done only with its dataset (an archive lacks it)
+    (demos.out).mkdir(parents=True)
+    (demos.out / "results.json").write_text("{}")
+    assert not demos.done
+    demos.products[0].parent.mkdir(parents=True, exist_ok=True)
+    demos.products[0].write_bytes(b"")
+    assert demos.done
     teachers = next(j for j in jobs if j.name == "teachers_default")  # the people as they recorded the demos
     assert f"teachers.experience_from={tmp_path}/data/demos_toy_brick_default.hdf5" in teachers.argv
     decoding = next(j for j in jobs if j.name == "decoding_default")  # after the models it decodes
@@ -189,9 +201,11 @@ def test_findings_name_the_plans_jobs_and_wait_for_them(tmp_path):
     import yaml
 
     sizes = yaml.safe_load((ROOT / "configs" / "reproduce.yaml").read_text())["sizes"]
-    names = {j.name for j in make_plan(sizes["full"], tmp_path)}
-    for f in all_findings(tmp_path, sizes["full"]["sweep_families"]):
-        assert f.jobs and set(f.jobs) <= names, f
+    for size in ("reduced", "full"):
+        names = {j.name for j in make_plan(sizes[size], tmp_path)}
+        for f in all_findings(tmp_path, sizes[size]["sweep_families"],
+                              training_drained=training_session_drained(sizes[size]["record"])):
+            assert f.jobs and set(f.jobs) <= names, (size, f)
     q = tmp_path / "5.1" / "sweep_quality_default"
     for i, mask in enumerate(("q1_q2", "q3_inf", "train")):
         _fake_job(q, i, {"train_mask": mask, "seed": 0}, 1.0, np.arange(300) < 100 * (i + 1))
@@ -253,6 +267,10 @@ def test_dataset_and_learning_effect_verdicts(tmp_path, median, rho_ci, verdicts
     assert f"median {median:.1f} s" in found["dataset"].ours and "quarters of 225/225/225/225" in found["dataset"].ours
     assert f"drained: median {median + 4.0:.1f} s" in found["dataset"].ours
     assert f"[{rho_ci[0]:.2f}, {rho_ci[1]:.2f}]" in found["learning"].ours and "[-0.45, -0.25]" in found["learning"].evidence
+    # a training session drained in session order is Fig. 5.2's session itself (the other folder is not read)
+    trained = {f.key.split(":")[0]: f for f in all_findings(tmp_path, ["default"], training_drained=True)}
+    assert trained["learning"].verdict == "holds" and "[-0.45, -0.25]" in trained["learning"].ours
+    assert trained["learning"].jobs == ("analyze_default",) and "drained: median" not in trained["dataset"].ours
 
 
 @pytest.mark.parametrize("plateaus, verdict", [([(11.2, 3.0), (5.1, 1.5)], "holds"), ([(20.3, 3.0)], "partly")])
