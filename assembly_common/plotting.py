@@ -24,3 +24,16 @@ def save_figure(fig, path: str | Path, dpi: int = 130, tight: bool = True) -> Pa
                                                                bbox_inches="tight" if tight else None))
     finally:
         pyplot().close(fig)
+
+
+def small_png_copy(src: str | Path, dst: str | Path, max_width: int = 760) -> Path:
+    """Copy a PNG scaled down to ``max_width`` pixels and palette-quantised (a few tens of kB), for pages and
+    archives kept in the repository; written atomically, returns ``dst``."""
+    from PIL import Image
+
+    with Image.open(src) as im:
+        im = im.convert("RGB")
+        if im.width > max_width:
+            im = im.resize((max_width, round(im.height * max_width / im.width)), Image.LANCZOS)
+        im = im.quantize(colors=128)
+        return atomic_write_bytes(dst, lambda fh: im.save(fh, format="PNG", optimize=True))

@@ -19,6 +19,7 @@ session_experience: true # trial j's person has done j // num_operators trials b
 dataset: data/demos_${task.name}.hdf5   # relative to the launch directory; appended to
 write_every: 250         # append to the dataset every this many demos (a crash loses at most these)
 valid_fraction: 0.1
+progress: true           # a progress bar (false: none, as in the reproduction's job logs)
 torch_threads: 1         # the operators' small tensor ops run fastest single-threaded on a busy CPU
 
 demonstrator:

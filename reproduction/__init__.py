@@ -3,6 +3,7 @@
 - :mod:`reproduction.plan`: the jobs of one size (smoke, reduced, full): datasets, the section-5.1 sweeps,
   the section-5.2 studies and experiments, the section-5.3 skill controllers.
 - :mod:`reproduction.runner`: runs them as subprocesses, resumable job by job.
+- :mod:`reproduction.archive`: each finished job's small files, committed, restored on a fresh machine.
 - :mod:`reproduction.stats`: bootstrap confidence intervals over starts and seeds.
 - :mod:`reproduction.findings`: each thesis finding, our number and its verdict.
 - :mod:`reproduction.report`: ``results.md`` with the figures.

@@ -175,7 +175,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         rec = size["record"]
         session = ("scripts/record_demos.py", "task=toy_brick", f"operator={family}", f"num_demos={n}",
                    f"num_worlds={rec['num_worlds']}", f"num_operators={rec['num_operators']}",
-                   f"max_duration_s={rec['max_duration_s']}", f"seed={rec.get('seed', 0)}")
+                   f"max_duration_s={rec['max_duration_s']}", f"seed={rec.get('seed', 0)}", *common)
         jobs.append(Job(f"demos_{family}", "data", "Fig. 5.1", (
             *session, f"drain={_hydra_value(bool(rec.get('drain', True)))}",
             f"session_experience={_hydra_value(bool(rec.get('session_experience', True)))}",

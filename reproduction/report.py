@@ -7,7 +7,8 @@ from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
-from assembly_common.atomic_io import atomic_write_bytes, atomic_write_text
+from assembly_common.atomic_io import atomic_write_text
+from assembly_common.plotting import small_png_copy
 from reproduction.findings import VERDICTS, Finding
 from reproduction.plan import SeededMultirun
 from reproduction.runner import Outcome
@@ -16,18 +17,6 @@ from reproduction.version import code_version
 
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
-
-
-def _small_copy(src: Path, dst: Path, max_width: int = 760) -> None:
-    """Copy a PNG for the docs, scaled down to ``max_width`` pixels and palette-quantised (a few tens of kB)."""
-    from PIL import Image
-
-    with Image.open(src) as im:
-        im = im.convert("RGB")
-        if im.width > max_width:
-            im = im.resize((max_width, round(im.height * max_width / im.width)), Image.LANCZOS)
-        im = im.quantize(colors=128)
-        atomic_write_bytes(dst, lambda fh: im.save(fh, format="PNG", optimize=True))
 
 
 def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path: Path, size: str, size_cfg: dict,
@@ -76,7 +65,7 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
                 continue
             seen.add(png)
             name = f"{f.key.replace(':', '_')}_{png.stem}.png"
-            _small_copy(png, figures_dir / name)
+            small_png_copy(png, figures_dir / name)
             written.add(name)
             rel = Path(os.path.relpath(figures_dir / name, path.parent))
             lines.append(f"**{f.figure}** ({f.key}): ![{f.key}]({rel.as_posix()})")

@@ -6,7 +6,7 @@ import json
 import os
 import subprocess
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from itertools import groupby
 from dataclasses import dataclass
@@ -49,14 +49,15 @@ def _record_run(path: Path, commit: str, wall_s: float) -> None:
 
 
 def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = True,
-             parallel_sweeps: int = 1) -> list[Outcome]:
+             parallel_sweeps: int = 1, on_finished: Callable[[Job], object] | None = None) -> list[Outcome]:
     """Run every job of ``jobs`` that is not done; a failing job is logged and the others still run.
 
     Sweeps are gathered (``plot_sweep.py --limit limit_s``) after their multirun. Each job's stdout and
     stderr go to ``logs/<name>.log``. Consecutive seeded multiruns (the section-5.1 sweeps and teachers) run
     ``parallel_sweeps`` at a time: 1 here, where each multirun already fills the cores; on a cluster launcher,
-    where a multirun only waits on its array, as many as there are sweeps. Returns one :class:`Outcome` per job,
-    in order.
+    where a multirun only waits on its array, as many as there are sweeps. ``on_finished(job)`` is called as
+    soon as a job has run to done (the results archive, :func:`reproduction.archive.archive_job`, so that a kill
+    later loses nothing finished). Returns one :class:`Outcome` per job, in order.
     """
     if parallel_sweeps < 1:
         raise ValueError(f"parallel_sweeps must be at least 1, got {parallel_sweeps}")
@@ -68,7 +69,10 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
 
     def run(job: Job) -> Outcome:
         bar.set_postfix_str(job.name)
-        return _run_job(job, logs, limit_s, env, version)
+        outcome = _run_job(job, logs, limit_s, env, version)
+        if outcome.status == "ran" and on_finished is not None:
+            on_finished(job)
+        return outcome
 
     for seeded, group in groupby(jobs, key=lambda job: isinstance(job, SeededMultirun)):
         # threads only wait on the subprocesses; map keeps the plan's order

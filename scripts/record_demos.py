@@ -34,7 +34,7 @@ def main(cfg: DictConfig) -> None:
     rec = RecordConfig(
         num_demos=cfg.num_demos, num_worlds=cfg.num_worlds, num_operators=cfg.num_operators,
         max_duration_s=cfg.max_duration_s, settle_frames=cfg.settle_frames, seed=cfg.seed, drain=bool(cfg.drain),
-        session_experience=bool(cfg.session_experience),
+        session_experience=bool(cfg.session_experience), progress=bool(cfg.progress),
         family=OperatorFamily(**OmegaConf.to_container(cfg.operator)),
         demonstrator=DemonstratorConfig(**OmegaConf.to_container(cfg.demonstrator)),
     )  # fmt: skip

@@ -7,7 +7,9 @@
 
 Jobs (``reproduction/plan.py``): the toy-brick demonstrations, the section-5.1 sweeps (Hydra multiruns,
 ``launcher`` picks joblib, submitit or ray), the section-5.2 studies and experiments and the section-5.3
-skill controllers, each into ``out/<section>/<name>``; a relaunch skips finished jobs. Writes
+skill controllers, each into ``out/<section>/<name>``; a relaunch skips finished jobs. A size with an ``archive``
+(reduced, full: ``results/<size>``) copies each finished job's small files there (``reproduction/archive.py``) and
+starts a fresh ``out`` from them, so a size run over several machines resumes where the last one stopped. Writes
 ``out/results.md`` (and, with ``docs=docs``, the size's ``docs_page`` in ``docs/`` with its figures in
 ``docs/figures/<page name>/``), ``out/findings.json`` and the logs; the
 last stdout line is one JSON object {"size", "findings", "verdicts", "failed", "wall_s"}.
@@ -26,6 +28,7 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.results import write_json
+from reproduction.archive import archive_job, restore
 from reproduction.findings import all_findings
 from reproduction.plan import make_plan, training_session_drained
 from reproduction.report import write_report
@@ -39,6 +42,11 @@ def main(cfg: DictConfig) -> None:
         raise ValueError(f"size must be one of {list(cfg.sizes)}, got {cfg.size!r}")
     size = OmegaConf.to_container(cfg.sizes[cfg.size], resolve=True)
     out = Path(to_absolute_path(str(cfg.out)))
+    archive = Path(to_absolute_path(str(size["archive"]))) if size.get("archive") else None
+    if archive is not None:
+        restored = restore(archive, out)
+        if restored:
+            print(f"restored {restored} files from the results archive {archive}")
     plan = make_plan(size, out, launcher=str(cfg.launcher), n_jobs=int(cfg.n_jobs), threads=int(cfg.threads))
     jobs = plan
     if cfg.only is not None:  # [] runs nothing: the page is written from the jobs already there
@@ -48,11 +56,15 @@ def main(cfg: DictConfig) -> None:
             raise ValueError(f"only: no jobs {sorted(unknown)}; the plan has {sorted(names)}")
         jobs = [j for j in plan if j.name in set(cfg.only)]
     ran = run_jobs(jobs, out / "logs", limit_s=float(size["eval"]["time_limits"][0]), progress=bool(cfg.progress),
-                   parallel_sweeps=int(cfg.parallel_sweeps))
+                   parallel_sweeps=int(cfg.parallel_sweeps),
+                   on_finished=None if archive is None else (lambda job: archive_job(job, out, archive)))
     # the page lists every job of the size: those left out by `only` as done or pending
     by_name = {o.job.name: o for o in ran}
     outcomes = [by_name.get(j.name) or Outcome(j, "done" if j.done else "pending", 0.0, out / "logs" / f"{j.name}.log")
                 for j in plan]
+    if archive is not None:  # also what finished in a run this one did not start (another process, a kill)
+        for job in plan:
+            archive_job(job, out, archive)
     findings = all_findings(out, size["sweep_families"],
                             unfinished={o.job.name for o in outcomes if o.status in ("failed", "pending")},
                             training_drained=training_session_drained(size["record"]))

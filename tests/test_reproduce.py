@@ -332,8 +332,8 @@ def _smoke_jobs() -> int:
 
 
 def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
-    out = tmp_path / "smoke"
-    proc = _reproduce([f"hydra.run.dir={out}", "progress=false"], tmp_path)
+    out, archive = tmp_path / "smoke", tmp_path / "archive"
+    proc = _reproduce([f"hydra.run.dir={out}", "progress=false", f"+sizes.smoke.archive={archive}"], tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["failed"] == []
@@ -353,6 +353,16 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     docs_page = (docs / "results_smoke.md").read_text()
     assert docs_page.count("| **") == len(findings) and "(figures/results_smoke/" in docs_page
     assert list((docs / "figures" / "results_smoke").glob("*.png"))
+    # another machine: a fresh folder restored from the archive gives the same page; only the recording, whose
+    # dataset is not archived, is left to run
+    fresh = tmp_path / "fresh"
+    restored = _reproduce([f"hydra.run.dir={fresh}", "progress=false", "only=[]", f"+sizes.smoke.archive={archive}"],
+                          tmp_path)
+    assert restored.returncode == 0, restored.stdout[-2000:] + restored.stderr[-2000:]
+    statuses = dict(re.findall(r"^(\S+)\s+(done|ran|failed|pending)\s+\d+ s", restored.stdout, re.M))
+    assert {n for n, s in statuses.items() if s != "done"} == {"demos_default"}, restored.stdout[-2000:]
+    again = json.loads((fresh / "findings.json").read_text())
+    assert [(f["key"], f["verdict"], f["ours"]) for f in again] == [(f["key"], f["verdict"], f["ours"]) for f in findings]
 
 
 def test_only_none_writes_the_page_of_an_unrun_size_with_every_job_pending(tmp_path):

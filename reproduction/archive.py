@@ -1,0 +1,91 @@
+"""The results archive: the small files of every finished job, kept in the repository beside the code.
+
+A reproduction's output folder (``outputs/reproduce/<size>``) holds datasets, checkpoints and full-size figures
+(hundreds of MB at full size) on one machine, and a size takes longer than one machine may be kept. The archive
+(the size's ``archive`` in ``configs/reproduce.yaml``, e.g. ``results/full``) keeps what the results page and a
+resumed run read, at the same relative paths: every JSON, CSV and YAML file of a finished job (results, rollouts,
+curves, Hydra's overrides; not its machine-specific ``hydra.yaml``) and the job's figures down to
+:data:`FIGURE_DEPTH` folders, scaled down (:func:`assembly_common.plotting.small_png_copy`). :func:`restore`
+copies it into a fresh output folder, where an archived job counts as done; a data job whose dataset is absent
+runs again (:attr:`reproduction.plan.Job.products`), re-recording it from its seed.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+from assembly_common.atomic_io import atomic_write_bytes
+from assembly_common.plotting import small_png_copy
+from reproduction.plan import Job
+from reproduction.runner import RECORD_FILE
+
+#: kept as they are
+TEXT_SUFFIXES = (".json", ".csv", ".yaml", ".md")
+#: Hydra's record of the launching machine (paths, launcher, environment): large and read by nothing here
+SKIPPED_NAMES = ("hydra.yaml",)
+#: PNGs at most this many path parts below a job's folder: its own figures and a seed's (``seed_0/distance.png``),
+#: not the per-model figures of a sweep (``seed_0/k_4/curve.png``), which nothing on the page reads
+FIGURE_DEPTH = 2
+#: infixes of the folders :func:`archive_job` builds and retires beside a job's archive (left by a kill)
+_SCRATCH = (".archiving-", ".retired-")
+
+
+def archived_files(job_out: Path) -> Iterator[Path]:
+    """The files of a job's folder that the archive keeps, in sorted order."""
+    for path in sorted(job_out.rglob("*")):
+        if not path.is_file() or path.name in SKIPPED_NAMES:
+            continue
+        if path.suffix in TEXT_SUFFIXES or (path.suffix == ".png"
+                                            and len(path.relative_to(job_out).parts) <= FIGURE_DEPTH):
+            yield path
+
+
+def archive_job(job: Job, out: Path, archive: Path) -> int:
+    """Copy a finished job's kept files from ``out`` to the same place below ``archive``; returns how many.
+
+    Nothing is copied for a job not done (another machine reruns a half-finished sweep seed by seed anyway) or
+    one whose archived record (``reproduce_job.json``) equals its record here (archived already). The job's
+    earlier archive is replaced as a whole, built beside it first, so a kill leaves the old one or the new one.
+    """
+    if not job.done:
+        return 0
+    rel = job.out.relative_to(out)
+    dst = archive / rel
+    record = job.out / RECORD_FILE
+    if record.is_file() and (dst / RECORD_FILE).is_file() and (dst / RECORD_FILE).read_bytes() == record.read_bytes():
+        return 0
+    tmp, old = (dst.with_name(f".{dst.name}{_SCRATCH[0]}{os.getpid()}"),
+                dst.with_name(f".{dst.name}{_SCRATCH[1]}{os.getpid()}"))
+    shutil.rmtree(tmp, ignore_errors=True)
+    n = 0
+    for src in archived_files(job.out):
+        target = tmp / src.relative_to(job.out)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if src.suffix == ".png":
+            small_png_copy(src, target)
+        else:
+            shutil.copyfile(src, target)
+        n += 1
+    if dst.exists():
+        os.replace(dst, old)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    os.replace(tmp, dst)
+    shutil.rmtree(old, ignore_errors=True)
+    return n
+
+
+def restore(archive: Path, out: Path) -> int:
+    """Copy every archived file that ``out`` lacks into ``out``; returns how many (0 without an archive)."""
+    if not archive.is_dir():
+        return 0
+    n = 0
+    for src in sorted(archive.rglob("*")):
+        if src.is_file() and not any(x in part for part in src.relative_to(archive).parts for x in _SCRATCH):
+            target = out / src.relative_to(archive)
+            if not target.exists():
+                atomic_write_bytes(target, lambda fh, src=src: fh.write(src.read_bytes()))
+                n += 1
+    return n

@@ -1,0 +1,92 @@
+"""reproduction.archive: a finished job's small files survive the machine, and a fresh folder resumes from them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from PIL import Image
+
+from reproduction.archive import archive_job, restore
+from reproduction.plan import Job, SeededMultirun
+from reproduction.runner import RECORD_FILE, run_jobs
+
+
+def _finished_sweep(out: Path) -> SeededMultirun:
+    """A k sweep of two seeds x two values as a run leaves it: per-model results, rollouts, checkpoints, Hydra's
+    files and figures, the gathered sweep and the runner's record."""
+    sweep = SeededMultirun("sweep_k_default", "5.1", "Fig. 5.4", ("x",), out / "5.1" / "sweep_k_default",
+                           marker="sweep.csv", seeds=(0, 2), leaves=("k_1", "k_4"))
+    for seed in sweep.seeds:
+        for leaf in sweep.leaves:
+            d = sweep.job_dir(seed, leaf)
+            (d / ".hydra").mkdir(parents=True)
+            (d / "results.json").write_text(json.dumps({"seed": seed, "leaf": leaf}))
+            (d / "rollouts.csv").write_text("start,success\n0,1\n")
+            (d / "checkpoint.pt").write_bytes(b"\0" * 1000)
+            (d / ".hydra" / "overrides.yaml").write_text(f"- seed={seed}\n")
+            (d / ".hydra" / "hydra.yaml").write_text("hydra: {runtime: {cwd: /somewhere/else}}\n")
+            Image.new("RGB", (100, 50)).save(d / "curve.png")
+    Image.new("RGB", (1600, 800), "white").save(sweep.out / "sweep.png")
+    (sweep.out / "sweep.csv").write_text("k,success\n1,0.5\n")
+    (sweep.out / RECORD_FILE).write_text(json.dumps({"commit": "aaa", "wall_s": 10.0}))
+    return sweep
+
+
+def _files(root: Path) -> set[str]:
+    return {p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file()}
+
+
+def test_a_finished_job_is_archived_small_and_restored_as_done(tmp_path):
+    out, archive, fresh = tmp_path / "out", tmp_path / "archive", tmp_path / "fresh"
+    sweep = _finished_sweep(out)
+    assert archive_job(sweep, out, archive) == 15
+    kept = _files(archive / "5.1" / "sweep_k_default")
+    assert {"sweep.csv", "sweep.png", RECORD_FILE, "seed_2/k_4/results.json", "seed_2/k_4/rollouts.csv",
+            "seed_0/k_1/.hydra/overrides.yaml"} <= kept
+    assert not [f for f in kept if f.endswith((".pt", "hydra.yaml", "curve.png"))]  # bulky, machine's, per model
+    with Image.open(archive / "5.1" / "sweep_k_default" / "sweep.png") as im:
+        assert im.width == 760
+    # another machine: the archive alone makes the sweep done there, with the same results
+    assert restore(archive, fresh) == 15 and restore(archive, fresh) == 0
+    moved = SeededMultirun(**{**sweep.__dict__, "out": fresh / "5.1" / "sweep_k_default"})
+    assert moved.done and not moved.pending_seeds()
+    assert (moved.job_dir(2, "k_4") / "results.json").read_text() == (sweep.job_dir(2, "k_4") / "results.json").read_text()
+
+
+def test_the_archive_follows_the_jobs_record_and_skips_unfinished_jobs(tmp_path):
+    out, archive = tmp_path / "out", tmp_path / "archive"
+    sweep = _finished_sweep(out)
+    archive_job(sweep, out, archive)
+    assert archive_job(sweep, out, archive) == 0  # the same record: archived already
+    (sweep.job_dir(0, "k_1") / "rollouts.csv").unlink()  # a rerun (seeds added) that no longer writes a file
+    (sweep.out / RECORD_FILE).write_text(json.dumps({"commit": "bbb", "wall_s": 20.0}))
+    assert archive_job(sweep, out, archive) == 14
+    assert "seed_0/k_1/rollouts.csv" not in _files(archive / "5.1" / "sweep_k_default")  # replaced as a whole
+    assert not [p for p in (archive / "5.1").iterdir() if p.name.startswith(".")]  # no scratch folders left
+    (sweep.job_dir(2, "k_4") / "results.json").unlink()  # a seed not finished: nothing is archived
+    (sweep.out / RECORD_FILE).write_text(json.dumps({"commit": "ccc", "wall_s": 30.0}))
+    assert archive_job(sweep, out, archive) == 0
+    assert json.loads((archive / "5.1" / "sweep_k_default" / RECORD_FILE).read_text())["commit"] == "bbb"
+    data = Job("demos_default", "data", "Fig. 5.1", ("x",), out / "data" / "default",
+               products=(out / "data" / "demos.hdf5",))
+    data.out.mkdir(parents=True)
+    (data.out / "results.json").write_text("{}")
+    assert archive_job(data, out, archive) == 0  # without its dataset it is not done
+
+
+def test_the_runner_hands_over_each_job_it_finished(tmp_path):
+    """``on_finished`` sees every job that ran to done, as it finishes, and no job that was done already or
+    failed."""
+    def writes(result: Path) -> tuple[str, ...]:
+        return ("-c", f"import pathlib; p = pathlib.Path({str(result)!r}); p.parent.mkdir(parents=True, "
+                      "exist_ok=True); p.write_text('{}')")
+
+    ran = Job("ran", "data", "-", writes(tmp_path / "a" / "results.json"), tmp_path / "a")
+    done = Job("done", "data", "-", writes(tmp_path / "b" / "results.json"), tmp_path / "b")
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "results.json").write_text("{}")
+    failed = Job("failed", "data", "-", ("-c", "raise SystemExit(3)"), tmp_path / "c")
+    seen = []
+    outcomes = run_jobs([ran, done, failed], tmp_path / "logs", limit_s=1.0, progress=False, on_finished=seen.append)
+    assert [o.status for o in outcomes] == ["ran", "done", "failed"] and seen == [ran]
