@@ -16,7 +16,7 @@ drain: true              # once enough succeeded, let the running trials end and
                          # so no slow trial is cut off; false: stop at once, as datasets recorded before 2026-12-17
 session_experience: true # trial j's person has done j // num_operators trials before it; false: as recorded before
                          # 2026-12-17, when a batch's trials all saw the count before the batch (the first num_worlds: novices)
-dataset: data/demos_${task.name}.hdf5   # relative to the launch directory; appended to
+dataset: data/demos_${task.name}.hdf5   # relative to the launch directory; appended to (the same session relaunched adds only its missing demos)
 write_every: 250         # append to the dataset every this many demos (a crash loses at most these)
 valid_fraction: 0.1
 progress: true           # a progress bar (false: none, as in the reproduction's job logs)

@@ -4,8 +4,10 @@
     python scripts/record_demos.py num_demos=1000 num_worlds=512 dataset=data/toy_1000.hdf5
     python scripts/record_demos.py task=peg_in_hole operator=hasty
 
-Successful demonstrations are appended to ``dataset`` (robomimic-layout HDF5, atomic writes); the run
-folder gets results.json (demos/min, success ratio of trials, duration quartiles, dataset size).
+Successful demonstrations are appended to ``dataset`` (robomimic-layout HDF5, atomic writes) as they come; a
+relaunch of the same session (killed, or finished) stores only the demos still missing
+(``warp_assembly.demos.resume``), and a dataset holding demos of the same seed from other settings is refused.
+The run folder gets results.json (demos/min, success ratio of trials, duration quartiles, dataset size).
 """
 
 import json
@@ -21,6 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from assembly_common.atomic_io import atomic_write_text  # noqa: E402
 from warp_assembly.demos import DemonstratorConfig, OperatorFamily, RecordConfig, record_demos
 from warp_assembly.demos.dataset import load_demos, make_env_args, write_demos
+from warp_assembly.demos.resume import skip_stored, stored_session
 from warp_assembly.tasks.library import make_task
 
 
@@ -52,7 +55,12 @@ def main(cfg: DictConfig) -> None:
         if len(pending) >= cfg.write_every:
             flush()
 
-    _, stats = record_demos(task, rec, device=cfg.device, on_demos=on_demos)
+    # a relaunch (after a kill, or of a finished session) re-records its session and stores only what is missing
+    stored = stored_session(dataset, task.name, rec.session_key(task), rec.seed, rec.num_demos)
+    if stored:
+        print(f"{dataset}: {len(stored)} of this session's {rec.num_demos} demos stored already; recording the "
+              "session again from its seed, storing the rest")
+    _, stats = record_demos(task, rec, device=cfg.device, on_demos=skip_stored(stored, on_demos))
     flush()
     stored = load_demos(dataset)
     results = {

@@ -76,12 +76,23 @@ def test_killed_recorder_keeps_every_flushed_demo(tmp_path):
         # a temporary file of an interrupted write may remain (it is never read); the dataset itself is whole
         assert all(name.endswith(".tmp") for name in leftovers)
     assert any(n > 0 for _, n in outcomes), outcomes  # at least one kill landed after a flush
-    # and the recorder appends to what survived: a relaunch completes the dataset
-    last = tmp_path / "killed_2.hdf5"
-    before = len(load_demos(last)) if last.exists() else 0
-    subprocess.run([*_record_cmd(last, tmp_path / "run_relaunch")[:-1], "seed=3", "num_demos=1"], cwd=tmp_path,
-                   check=True, capture_output=True, timeout=600, env=ENV)
-    assert len(load_demos(last)) == before + 1
+    # a relaunch of the killed session completes the dataset: it equals the uninterrupted run's, bit for bit,
+    # masks included (nothing stored twice); a finished session relaunched stores nothing more
+    last = next(tmp_path / f"killed_{k}.hdf5" for k in (2, 1, 0) if (tmp_path / f"killed_{k}.hdf5").exists())
+    for relaunch in ("run_relaunch", "run_again"):
+        subprocess.run(_record_cmd(last, tmp_path / relaunch), cwd=tmp_path, check=True, capture_output=True,
+                       timeout=600, env=ENV)
+        got = load_demos(last)
+        assert len(got) == len(ref) and got.masks == ref.masks
+        for a, b in zip(got.demos, ref.demos):
+            for key in ("x", "x_dot", "f_h", "t"):
+                np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+    # another session with the same seed would repeat the starts and people: refused, the dataset untouched
+    other_cmd = [a if a != "num_demos=4" else "num_demos=2" for a in _record_cmd(last, tmp_path / "run_other")]
+    other = subprocess.run(other_cmd, cwd=tmp_path,
+                           capture_output=True, text=True, timeout=600, env=ENV)
+    assert other.returncode != 0 and "recorded with seed=3 under other settings" in other.stderr, other.stderr[-2000:]
+    assert len(load_demos(last)) == len(ref)
 
 
 def _tiny_dataset(path):

@@ -9,9 +9,11 @@ same) operator of the session, so the batch stays full.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
@@ -58,6 +60,16 @@ class RecordConfig:
     progress: bool = True
     family: OperatorFamily = field(default_factory=OperatorFamily)
     demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
+
+    def session_key(self, task: AssemblyTask) -> str:
+        """A name for the demonstrations this session records of ``task``: a hash of the task's name and
+        simulator parameters and of every setting but ``progress``. Each recorded demo carries it
+        (``meta["session"]``), so that a relaunch knows which stored demos are its own
+        (:mod:`warp_assembly.demos.resume`)."""
+        settings = {k: v for k, v in asdict(self).items() if k != "progress"}
+        text = json.dumps({"task": task.name, "sim_params": task.sim_params.to_dict(), "record": settings},
+                          sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def __post_init__(self) -> None:
         if self.num_demos < 1 or self.num_worlds < 1 or self.num_operators < 1:
@@ -150,6 +162,7 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
     trials_per_op = torch.zeros(cfg.num_operators, dtype=torch.long, device=dev)
     start_of = torch.zeros(B, 7, device=dev)
     sim_meta = p.to_dict()
+    session = cfg.session_key(task)
     ar = torch.arange(B, device=dev)
     n_trials = 0
 
@@ -200,7 +213,7 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
         if not bool(end.any()):
             continue
         buf[ar[end], k[end]] = torch.cat([state.x, state.x_dot, torch.zeros_like(f_h)], 1)[end]
-        new = _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task.name, cfg.seed,
+        new = _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task.name, cfg.seed, session,
                        sim_meta, p.frame_dt, B if cfg.drain else cfg.num_demos - len(demos))
         successes += int(won.sum())
         timeouts += int((late | lost).sum())
@@ -228,7 +241,7 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
     return demos, stats
 
 
-def _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task_name, seed, sim_meta,
+def _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task_name, seed, session, sim_meta,
              frame_dt, room) -> list[Demo]:
     """Successful trials of this frame as ``Demo`` objects (one copy to the host per finished demo)."""
     idx = won.nonzero()[:, 0][:room]
@@ -250,6 +263,6 @@ def _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task_n
             meta={"task": task_name, "start_pose": starts[j], "seed": int(seed), "success": True,
                   "duration_s": (n - 1) * frame_dt, "sim_params": sim_meta,
                   "operator": {"id": int(ops[j]), "experience": float(exp[j]), **people.row(ops[j])},
-                  "trial": int(trials[j]), "strategies": {m: int(c) for m, c in zip(MODES[1:], used[j, 1:])}},
+                  "trial": int(trials[j]), "session": session, "strategies": {m: int(c) for m, c in zip(MODES[1:], used[j, 1:])}},
         ))  # fmt: skip
     return out

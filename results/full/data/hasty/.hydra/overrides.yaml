@@ -1,0 +1,11 @@
+- task=toy_brick
+- operator=hasty
+- num_demos=1000
+- num_worlds=512
+- num_operators=12
+- max_duration_s=60
+- seed=0
+- progress=false
+- drain=true
+- session_experience=true
+- dataset=/work/main/outputs/reproduce/full/data/demos_toy_brick_hasty.hdf5
