@@ -20,7 +20,7 @@ from skill_model.evaluation import evaluate, fixed_start, heldout_starts, plot_b
 from skill_model.features import n_inputs, parse_features
 from skill_model.model import ModelConfig
 from skill_model.params import budget_for_k, count_parameters, units_for_budget
-from skill_model.plateaus import write_distance_curves
+from skill_model.plateaus import first_passage, write_distance_curves
 from skill_model.policy import SkillPolicy
 from skill_model.teachers import TeacherPolicy, recorded_people
 from skill_model.training import TrainConfig, train
@@ -158,7 +158,8 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     """Evaluate ``cfg.checkpoint`` (or train it first, ``cfg.train_first``) in closed loop; returns results.json's dict.
 
     Writes rollouts.csv, boxplot.png, distance.png, rollouts.rrd and with ``cfg.eval.curves`` distance_curve.csv
-    (:func:`skill_model.plateaus.write_distance_curves`) into ``out_dir``. Each entry of
+    (:func:`skill_model.plateaus.write_distance_curves`; results.json then also holds the median first-passage
+    times, :func:`skill_model.plateaus.first_passage`) into ``out_dir``. Each entry of
     ``cfg.eval.variants`` (``{name, starts, rollouts, strength}``, any but ``name`` optional) evaluates the
     same model once more, e.g. from the thesis' fixed start or at strength 1.0: rollouts_<name>.csv and
     ``results["variants"][name]``.
@@ -192,9 +193,10 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     _write_rollouts(result, out_dir / "rollouts.csv")
     plot_boxplots({cfg.task.name: result}, limit, str(out_dir / "boxplot.png"))
     plot_distance(result, out_dir / "distance.png")
-    curves_csv = None
+    curves_csv = passage = None
     if ev.get("curves", False):
         curves_csv = str(write_distance_curves(out_dir / "distance_curve.csv", result.distance_curve, result.curve_dt))
+        passage = first_passage(result.distance_curve, result.curve_dt)
     variants = {}
     for v in ev.get("variants") or []:
         v_starts = _starts(task, str(v.get("starts", ev.starts)), int(v.get("rollouts", ev.rollouts)), int(cfg.seed))
@@ -233,6 +235,7 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         "boxplot_png": str(out_dir / "boxplot.png"),
         "distance_png": str(out_dir / "distance.png"),
         "distance_curve_csv": curves_csv,
+        "first_passage": passage,
         "rrd": rrd,
     }
     return results

@@ -58,6 +58,30 @@ def stall_profile(distance_m: np.ndarray, dt_s: float, window_s: float = 0.5, st
     return StallProfile(edges, counts * dt_s / d.shape[1], d.shape[1])
 
 
+#: goal distances [mm] whose first-passage times :func:`first_passage` reports (docs/imitation_fidelity.md, sec. 2)
+PASSAGE_MM = (20.0, 10.0, 5.0, 2.0)
+
+
+def first_passage(distance_m: np.ndarray, dt_s: float, thresholds_mm=PASSAGE_MM) -> dict[str, dict]:
+    """When the rollouts first come within each distance of the goal: where a slow skill loses its time.
+
+    distance_m: (T, n) goal distance [m] every ``dt_s`` s. Returns per threshold (``"20mm"``, ...) the share of
+    rollouts that got that close (``reached``) and the median first-passage time [s] over *all* rollouts, a
+    rollout that never got there counting as later than any (``median_s``: ``None`` unless more than half did).
+    """
+    d = np.asarray(distance_m, dtype=np.float64) * 1e3
+    if d.ndim != 2 or d.shape[0] < 1 or d.shape[1] < 1:
+        raise ValueError(f"distance_m must be (T, n) with T, n >= 1, got shape {d.shape}")
+    out = {}
+    for mm in thresholds_mm:
+        within = d <= mm
+        reached = within.any(axis=0)
+        t = np.where(reached, within.argmax(axis=0) * dt_s, np.inf)
+        median = float(np.median(t))
+        out[f"{mm:g}mm"] = {"reached": float(reached.mean()), "median_s": median if np.isfinite(median) else None}
+    return out
+
+
 def write_distance_curves(path: Path, distance_m: np.ndarray, dt_s: float) -> Path:
     """``distance_m`` (T, n) [m] as a CSV: ``time_s`` then one column of mm per rollout."""
     d = np.asarray(distance_m)

@@ -1,11 +1,11 @@
-"""Fig. 5.3's plateaus: stalled time per goal-distance band, and the distance curves' CSV round-trip."""
+"""Fig. 5.3's plateaus: stalled time per goal-distance band, first-passage times, the distance curves' CSV."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from skill_model.plateaus import read_distance_curves, stall_profile, write_distance_curves
+from skill_model.plateaus import first_passage, read_distance_curves, stall_profile, write_distance_curves
 
 
 def _curve(plateaus_mm: list[tuple[float, float]], dt: float = 0.1, start_mm: float = 35.0, speed_mm_s: float = 5.0):
@@ -50,3 +50,21 @@ def test_distance_curves_round_trip(tmp_path):
     (tmp_path / "bad.csv").write_text("rollout,x\n0,1\n")
     with pytest.raises(ValueError, match="not a distance_curve.csv"):
         read_distance_curves(tmp_path / "bad.csv")
+
+
+def test_first_passage_times_follow_the_rests_and_count_the_rollouts_that_never_arrive():
+    """A rest of 3 s at 11.2 mm delays every later threshold by 3 s, not the 20 mm one; a rollout that never
+    gets within 2 mm counts as the latest, so two of three arriving still give a median, one of three none."""
+    fast, slow = _curve([]), _curve([(11.2, 3.0)])
+    T = len(slow)
+    stuck = 1e-3 * np.full(T, 4.0)  # stays at 4 mm
+    curves = np.stack([np.pad(fast, (0, T - len(fast)), mode="edge"), slow, stuck], axis=1)
+    p = first_passage(curves, 0.1)
+    t_fast_5 = 0.1 * int(np.argmax(fast * 1e3 <= 5.0))
+    assert p["20mm"]["reached"] == 1.0 and p["20mm"]["median_s"] == pytest.approx(3.0)  # 15 mm at 5 mm/s, both
+    assert p["5mm"]["reached"] == 1.0 and p["5mm"]["median_s"] == pytest.approx(t_fast_5)
+    assert p["2mm"]["reached"] == pytest.approx(2 / 3)
+    assert p["2mm"]["median_s"] == pytest.approx(0.1 * int(np.argmax(slow * 1e3 <= 2.0)))  # the slower arrival
+    assert first_passage(curves[:, 1:], 0.1)["2mm"]["median_s"] is None  # one of two: no median
+    with pytest.raises(ValueError, match=r"\(T, n\)"):
+        first_passage(np.zeros(5), 0.1)

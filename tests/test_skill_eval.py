@@ -172,8 +172,10 @@ def test_eval_skill_script_on_a_tiny_checkpoint(tmp_path):
           "train.iterations=5", "skill.param_budget=3000"])
     out = _run([ROOT / "scripts" / "eval_skill.py", tmp_path / "train" / "checkpoint.pt", f"hydra.run.dir={tmp_path / 'eval'}",
                 "eval.rollouts=5", "eval.batch=3", "eval.time_limits=[0.2,0.3]", "eval.record_worlds=2", "threads=1",
-                "progress=false"])
+                "progress=false", "eval.curves=true"])
     assert {"task", "rollouts", "success_rate", "median_time_s", "wall_s"} <= set(out)
+    assert set(out["first_passage"]) == {"20mm", "10mm", "5mm", "2mm"}  # read off distance_curve.csv's curves
+    assert all(0.0 <= p["reached"] <= 1.0 for p in out["first_passage"].values())
     assert out["task"] == "toy_brick" and out["rollouts"] == 5 and 0.0 <= out["success_rate"] <= 1.0
     assert json.loads((tmp_path / "eval" / "results.json").read_text()) == out
     with open(tmp_path / "eval" / "rollouts.csv") as fh:
