@@ -45,7 +45,9 @@ CONTROLLERS = {"toy_brick": ("toy_brick", "Fig. 5.23-5.24"), "satellite": ("sate
 class Job:
     """One script run: ``argv`` (script path first) into ``out``; finished when ``out/marker`` exists, and every
     file of ``products`` that later jobs read from outside ``out`` (a dataset): a folder restored from the results
-    archive (:mod:`reproduction.archive`) without its dataset is run again."""
+    archive (:mod:`reproduction.archive`) without its dataset is run again. Run again over a marker, the keys
+    ``same_on_rerun`` of the marker's JSON must come out as they were (the runner stops otherwise): the jobs
+    after it were made from the product it makes anew."""
 
     name: str
     section: str
@@ -54,6 +56,7 @@ class Job:
     out: Path
     marker: str = "results.json"
     products: tuple[Path, ...] = ()
+    same_on_rerun: tuple[str, ...] = ()
 
     @property
     def done(self) -> bool:
@@ -152,6 +155,10 @@ def dataset_path(out: Path, family: str) -> Path:
     return out / "data" / f"demos_toy_brick_{family}.hdf5"
 
 
+#: what a recording session re-recorded from its seed must reproduce (``record_demos.py``'s results.json)
+SAME_SESSION = ("demos", "trials_started", "duration_quartiles_s", "duration_mean_s")
+
+
 def training_session_drained(record: Mapping) -> bool:
     """Whether a size's training sessions (its ``record`` settings) were drained, each person's experience in
     session order (both :class:`warp_assembly.demos.recorder.RecordConfig` defaults): then they show the people's
@@ -180,7 +187,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             *session, f"drain={_hydra_value(bool(rec.get('drain', True)))}",
             f"session_experience={_hydra_value(bool(rec.get('session_experience', True)))}",
             f"dataset={dataset_path(out, family)}", f"hydra.run.dir={out / 'data' / family}"), out / "data" / family,
-            products=(dataset_path(out, family),)))
+            products=(dataset_path(out, family),), same_on_rerun=SAME_SESSION))
         # the training demos' figures (Fig. 3.8-3.12, 5.1, 5.2) and how ambiguous their f_h is (section 3.2.4)
         job_out = out / "data" / f"analysis_{family}"
         jobs.append(Job(f"analyze_{family}", "data", "Fig. 3.9", (
@@ -195,7 +202,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         jobs.append(Job(f"demos_drained_{family}", "data", "Fig. 5.2", (
             *session, "drain=true", "session_experience=true", f"dataset={drained}",
             f"hydra.run.dir={out / 'data' / f'{family}_drained'}"), out / "data" / f"{family}_drained",
-            products=(drained,)))
+            products=(drained,), same_on_rerun=SAME_SESSION))
         job_out = out / "data" / f"analysis_drained_{family}"
         jobs.append(Job(f"analyze_drained_{family}", "data", "Fig. 5.2", (
             "scripts/analyze_dataset.py", f"dataset={drained}", "mask=train", "modes_queries=0",

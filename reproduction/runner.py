@@ -89,6 +89,8 @@ def _run_job(job: Job, logs: Path, limit_s: float, env: dict, version: str) -> O
     log = logs / f"{job.name}.log"
     if job.done:
         return Outcome(job, "done", 0.0, log)
+    marker = job.out / job.marker if job.same_on_rerun else None
+    before = json.loads(marker.read_text()) if marker is not None and marker.is_file() else None
     t0 = time.perf_counter()
     ok = True
     with open(log, "w") as fh:
@@ -100,6 +102,14 @@ def _run_job(job: Job, logs: Path, limit_s: float, env: dict, version: str) -> O
                 fh.write(f"exit status {rc}\n")
                 ok = False
                 break
+    if ok and before is not None:
+        after = json.loads(marker.read_text())
+        changed = {k: (before.get(k), after.get(k)) for k in job.same_on_rerun if before.get(k) != after.get(k)}
+        if changed:
+            raise RuntimeError(f"{job.name} ran again (its {', '.join(map(str, job.products))} was missing) and came "
+                               f"out otherwise: {changed} (before, now); the finished jobs after it were made from "
+                               "what it made before, so nothing more runs. Another machine or version of the code "
+                               "records differently: start this size afresh (another out and archive).")
     if ok and job.done:
         _record_run(job.out / RECORD_FILE, version, time.perf_counter() - t0)
     return Outcome(job, "ran" if ok and job.done else "failed", time.perf_counter() - t0, log)

@@ -90,3 +90,25 @@ def test_the_runner_hands_over_each_job_it_finished(tmp_path):
     seen = []
     outcomes = run_jobs([ran, done, failed], tmp_path / "logs", limit_s=1.0, progress=False, on_finished=seen.append)
     assert [o.status for o in outcomes] == ["ran", "done", "failed"] and seen == [ran]
+
+
+def test_a_data_job_made_anew_must_come_out_as_archived(tmp_path):
+    """A recording restored without its dataset runs again; if it comes out otherwise than the results the later
+    jobs were made from, the runner stops rather than mix two datasets."""
+    import pytest
+
+    dataset, marker = tmp_path / "demos.hdf5", tmp_path / "data" / "results.json"
+
+    def recording(quartiles: list[float]) -> Job:
+        code = (f"import json, pathlib; pathlib.Path({str(dataset)!r}).write_bytes(b'h5'); "
+                f"p = pathlib.Path({str(marker)!r}); p.parent.mkdir(parents=True, exist_ok=True); "
+                f"p.write_text(json.dumps({{'demos': 4, 'duration_quartiles_s': {quartiles}}}))")
+        return Job("demos_default", "data", "Fig. 5.1", ("-c", code), marker.parent, products=(dataset,),
+                   same_on_rerun=("demos", "duration_quartiles_s"))
+
+    marker.parent.mkdir(parents=True)
+    marker.write_text(json.dumps({"demos": 4, "duration_quartiles_s": [1.0, 2.0, 3.0], "wall_s": 9.0}))  # restored
+    assert [o.status for o in run_jobs([recording([1.0, 2.0, 3.0])], tmp_path / "logs", 1.0, progress=False)] == ["ran"]
+    dataset.unlink()
+    with pytest.raises(RuntimeError, match="came out otherwise"):
+        run_jobs([recording([1.0, 2.5, 3.0])], tmp_path / "logs", 1.0, progress=False)
