@@ -12,6 +12,7 @@ runs again (:attr:`reproduction.plan.Job.products`), re-recording it from its se
 
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
 from collections.abc import Iterator
@@ -48,10 +49,18 @@ def archive_job(job: Job, out: Path, archive: Path) -> int:
 
     Nothing is copied for a job not done (another machine reruns a half-finished sweep seed by seed anyway) or
     one whose archived record (``reproduce_job.json``) equals its record here (archived already). The job's
-    earlier archive is replaced as a whole, built beside it first, so a kill leaves the old one or the new one.
+    earlier archive is replaced as a whole, built beside it first, so a kill leaves the old one or the new one;
+    a lock on the archive keeps two runs (a size running, ``only=[]`` beside it) from replacing it at once.
     """
     if not job.done:
         return 0
+    archive.mkdir(parents=True, exist_ok=True)
+    with open(archive / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return _archive_locked(job, out, archive)
+
+
+def _archive_locked(job: Job, out: Path, archive: Path) -> int:
     rel = job.out.relative_to(out)
     dst = archive / rel
     record = job.out / RECORD_FILE
@@ -83,8 +92,9 @@ def restore(archive: Path, out: Path) -> int:
         return 0
     n = 0
     for src in sorted(archive.rglob("*")):
-        if src.is_file() and not any(x in part for part in src.relative_to(archive).parts for x in _SCRATCH):
-            target = out / src.relative_to(archive)
+        rel = src.relative_to(archive)
+        if src.is_file() and rel.parts != (".lock",) and not any(x in part for part in rel.parts for x in _SCRATCH):
+            target = out / rel
             if not target.exists():
                 atomic_write_bytes(target, lambda fh, src=src: fh.write(src.read_bytes()))
                 n += 1
