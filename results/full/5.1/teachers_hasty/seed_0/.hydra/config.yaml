@@ -1,0 +1,99 @@
+task:
+  name: toy_brick
+  kwargs:
+    clearance: 0.0002
+    spacing: 0.0015
+  strategy_axis: null
+  aim_point:
+  - -0.018
+  - 0.0
+  - -0.003
+  skill_intensity: 1.0
+operator:
+  force_level:
+  - 0.5
+  - 0.9
+  torque_level:
+  - 0.35
+  - 0.8
+  response_time:
+  - 0.12
+  - 0.25
+  rot_response_time:
+  - 0.25
+  - 0.6
+  latency_s:
+  - 0.04
+  - 0.13
+  anticipation:
+  - 0.2
+  - 0.9
+  noise:
+  - 0.02
+  - 0.08
+  noise_time:
+  - 0.1
+  - 0.4
+  wiggle_freq:
+  - 0.7
+  - 2.5
+  wiggle_amp:
+  - 0.4
+  - 1.0
+  wiggle_time:
+  - 1.0
+  - 3.0
+  tilt_time:
+  - 0.8
+  - 2.0
+  press_time:
+  - 0.8
+  - 2.0
+  press_force:
+  - 0.2
+  - 0.5
+  pause_time:
+  - 0.1
+  - 0.4
+  hesitation:
+  - 0.0
+  - 0.2
+  stall_window:
+  - 0.3
+  - 0.8
+  cross_coupling:
+  - -0.12
+  - 0.12
+  strategy_concentration: 0.7
+  backoff_weight: 0.3
+  learning_trials:
+  - 5.0
+  - 40.0
+  learning_gain: 0.6
+checkpoint: ???
+policy: teachers
+teachers:
+  seed: 0
+  num_operators: 12
+  session_trials: 1026
+  experience_from: /work/main/outputs/reproduce/full/data/demos_toy_brick_hasty.hdf5
+train_first: false
+seed: 0
+threads: 1
+device: cpu
+progress: false
+eval:
+  starts: mixed
+  rollouts: 500
+  batch: 500
+  time_limits:
+  - 12.0
+  - 20.0
+  mode: sample
+  hold: null
+  strength: 2.0
+  noise_scale: 0.5
+  record_worlds: 0
+  curves: false
+  clip_wrench: true
+  variants: []

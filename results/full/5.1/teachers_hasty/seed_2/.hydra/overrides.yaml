@@ -1,0 +1,10 @@
+- policy=teachers
+- operator=hasty
+- teachers.experience_from=/work/main/outputs/reproduce/full/data/demos_toy_brick_hasty.hdf5
+- threads=1
+- eval.rollouts=500
+- eval.batch=500
+- eval.time_limits=[12.0,20.0]
+- eval.record_worlds=0
+- progress=False
+- seed=2

@@ -1,0 +1,2 @@
+- dataset=/work/main/outputs/reproduce/full/data/demos_toy_brick_hasty.hdf5
+- mask=train
