@@ -1,0 +1,6 @@
+- task=satellite_cube_uncertain
+- trials=1000
+- batch=1000
+- time_limit=60.0
+- threads=1
+- progress=false

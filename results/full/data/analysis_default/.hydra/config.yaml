@@ -1,0 +1,12 @@
+dataset: /work/main/outputs/reproduce/full/data/demos_toy_brick_default.hdf5
+mask: train
+max_distance: 0.04
+band_bins: 180
+variance_bins: 40
+value_bins: 60
+overlay_demo: 0
+same_start: 5
+max_traces: 100
+trend_window: 25
+modes_queries: 400
+modes_neighbours: 40

@@ -1,0 +1,2 @@
+- dataset=/work/main/outputs/reproduce/full/data/demos_toy_brick_default.hdf5
+- mask=train

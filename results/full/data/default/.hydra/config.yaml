@@ -1,0 +1,94 @@
+task:
+  name: toy_brick
+  kwargs:
+    clearance: 0.0002
+    spacing: 0.0015
+  strategy_axis: null
+  aim_point:
+  - -0.018
+  - 0.0
+  - -0.003
+  skill_intensity: 1.0
+operator:
+  force_level:
+  - 0.22
+  - 0.5
+  torque_level:
+  - 0.35
+  - 0.8
+  response_time:
+  - 0.2
+  - 0.45
+  rot_response_time:
+  - 0.25
+  - 0.6
+  latency_s:
+  - 0.04
+  - 0.13
+  anticipation:
+  - 0.2
+  - 0.9
+  noise:
+  - 0.02
+  - 0.08
+  noise_time:
+  - 0.1
+  - 0.4
+  wiggle_freq:
+  - 0.7
+  - 2.5
+  wiggle_amp:
+  - 0.4
+  - 1.0
+  wiggle_time:
+  - 1.0
+  - 3.0
+  tilt_time:
+  - 0.8
+  - 2.0
+  press_time:
+  - 0.8
+  - 2.0
+  press_force:
+  - 0.2
+  - 0.5
+  pause_time:
+  - 0.3
+  - 1.5
+  hesitation:
+  - 0.2
+  - 0.7
+  stall_window:
+  - 0.6
+  - 1.6
+  cross_coupling:
+  - -0.12
+  - 0.12
+  strategy_concentration: 0.7
+  backoff_weight: 0.3
+  learning_trials:
+  - 5.0
+  - 40.0
+  learning_gain: 0.6
+task_kwargs: {}
+device: cpu
+num_demos: 1000
+num_worlds: 512
+num_operators: 12
+max_duration_s: 60
+settle_frames: 10
+seed: 0
+drain: true
+session_experience: true
+dataset: /work/main/outputs/reproduce/full/data/demos_toy_brick_default.hdf5
+write_every: 250
+valid_fraction: 0.1
+torch_threads: 1
+demonstrator:
+  max_latency_s: 0.2
+  trial_force_scale:
+  - 0.85
+  - 1.15
+  trial_time_scale:
+  - 0.8
+  - 1.25

@@ -1,0 +1,10 @@
+- task=toy_brick
+- operator=default
+- num_demos=1000
+- num_worlds=512
+- num_operators=12
+- max_duration_s=60
+- seed=0
+- drain=true
+- session_experience=true
+- dataset=/work/main/outputs/reproduce/full/data/demos_toy_brick_default.hdf5
