@@ -28,7 +28,7 @@ import numpy as np
 from reproduction.figures import plot_sweep_summary
 from reproduction.plan import CONTROLLERS, EXPERIMENTS, STUDIES, SWEEPS
 from reproduction.stats import Rate, bootstrap_rate, spearman
-from skill_model.plateaus import plot_stall_profile, read_distance_curves, stall_profile
+from skill_model.plateaus import first_passage, plot_stall_profile, read_distance_curves, stall_profile
 
 VERDICTS = ("holds", "partly", "does not", "inconclusive", "not run")
 
@@ -469,14 +469,16 @@ def check_execution(root: Path, family: str) -> Finding:
     read = [read_distance_curves(c) for c in curves]
     dt = read[0][1]
     T = min(c.shape[0] for c, _ in read)
-    profile = stall_profile(np.concatenate([c[:T] for c, _ in read], axis=1), dt)
+    pooled = np.concatenate([c[:T] for c, _ in read], axis=1)
+    profile = stall_profile(pooled, dt)
+    passage = ", ".join(f"{mm} {_seconds(p['median_s'])}" for mm, p in first_passage(pooled, dt).items())
     short, _ = _limits(runs)
     rate = _rate(runs, short)
     top = profile.peaks()[:3]
     in_band = lambda band: any(band[0] <= p <= band[1] for p in top)  # noqa: E731
     f.ours = (f"from the fixed start {rate} within {short} ({profile.rollouts} rollouts, {len(runs)} seeds); most "
               f"stalled at {', '.join(f'{p:g}' for p in top) or '—'} mm (stalled {profile.stalled_s.sum():.1f} s per "
-              "rollout in all)")
+              f"rollout in all); median first passage {passage}")
     parts = {"assembles from the fixed start": rate.value > 0,
              f"a plateau at {far_band[0]:g}-{far_band[1]:g} mm": in_band(far_band),
              f"a plateau at {near_band[0]:g}-{near_band[1]:g} mm": in_band(near_band)}
@@ -488,6 +490,10 @@ def check_execution(root: Path, family: str) -> Finding:
                                     f"Fig. 5.3: where the skill stalls ({family} operators)", d / "stalls.png"),
                  *[p for p in (d / "seed_0" / "distance.png",) if p.is_file()]]
     return f
+
+
+def _seconds(value: float | None) -> str:
+    return "—" if value is None else f"{value:.1f} s"
 
 
 def check_fidelity(root: Path, family: str) -> Finding:

@@ -288,6 +288,8 @@ def test_execution_verdict_reads_the_plateaus_off_the_curves(tmp_path, plateaus,
     f = {f.key: f for f in all_findings(tmp_path, ["default"])}["execution:default"]
     assert f.verdict == verdict, f
     assert "66.7 %" in f.ours and "60 rollouts, 2 seeds" in f.ours and f.figures[0].name == "stalls.png"
+    # 15 mm at 5 mm/s to 20 mm, and any rest farther out before it
+    assert f"median first passage 20mm {3.0 + sum(s for mm, s in plateaus if mm > 20):.1f} s" in f.ours
 
 
 def test_teachers_are_pooled_over_the_seeds_starts(tmp_path):
