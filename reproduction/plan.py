@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,6 +41,10 @@ EXPERIMENTS = {
 CONTROLLERS = {"toy_brick": ("toy_brick", "Fig. 5.23-5.24"), "satellite": ("satellite_cube_uncertain", "Fig. 5.21-5.22")}
 
 
+#: argv prefixes that say where and how a job runs, not what it computes: launcher, threads, progress bars
+PLACEMENT = ("hydra/launcher=", "hydra.launcher.", "threads=", "progress=")
+
+
 @dataclass(frozen=True)
 class Job:
     """One script run: ``argv`` (script path first) into ``out``; finished when ``out/marker`` exists, and every
@@ -57,6 +61,14 @@ class Job:
     marker: str = "results.json"
     products: tuple[Path, ...] = ()
     same_on_rerun: tuple[str, ...] = ()
+    root: Path | None = None  # the plan's out folder (make_plan), written as <out> in the definition
+
+    def definition(self) -> list[str]:
+        """What the job computes: its arguments without the :data:`PLACEMENT` ones and with the plan's out folder
+        written ``<out>`` — the same on every machine, clone and launcher. The runner records it with each run;
+        a changed size config changes it (:func:`reproduction.runner.changed_jobs`)."""
+        root = str(self.root) if self.root is not None else None
+        return [a.replace(root, "<out>") if root else a for a in self.argv if not a.startswith(PLACEMENT)]
 
     @property
     def done(self) -> bool:
@@ -255,7 +267,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             "scripts/eval_skill_controller.py", f"task={task}", f"trials={ctl['trials']}", f"batch={ctl['batch']}",
             f"time_limit={_controller_time_limit(ctl['time_limit'], name)}", f"threads={threads}", *common,
             f"hydra.run.dir={job_out}"), job_out))
-    return jobs
+    return [replace(job, root=out) for job in jobs]
 
 
 def _decoding_job(out: Path, family: str, sweep_dir: Path, ks: Sequence, seeds: tuple[int, ...],

@@ -40,12 +40,29 @@ class Outcome:
         return json.loads(path.read_text()) if path.is_file() else {}
 
 
-def _record_run(path: Path, commit: str, wall_s: float) -> None:
-    """Add one finished run to the job's record, keeping the runs before it (a sweep that gained seeds)."""
+def _record_run(path: Path, commit: str, wall_s: float, definition: list[str] | None = None) -> None:
+    """Add one finished run to the job's record, keeping the runs before it (a sweep that gained seeds), and
+    what the job computes (:meth:`reproduction.plan.Job.definition`)."""
     old = json.loads(path.read_text()) if path.is_file() else {}
     runs = old.get("runs") or ([{"commit": old["commit"], "wall_s": old["wall_s"]}] if old else [])
     runs.append({"commit": commit, "wall_s": round(wall_s, 1)})
-    write_json(path, {"commit": commit, "wall_s": round(sum(r["wall_s"] for r in runs), 1), "runs": runs})
+    record = {"commit": commit, "wall_s": round(sum(r["wall_s"] for r in runs), 1), "runs": runs}
+    definition = definition if definition is not None else old.get("definition")
+    write_json(path, {**record, **({"definition": definition} if definition is not None else {})})
+
+
+def changed_jobs(jobs: Sequence[Job]) -> dict[str, tuple[list[str], list[str]]]:
+    """The jobs whose record says they computed something else than the plan now asks for (the size's config
+    changed since they ran): ``{name: (arguments only recorded, arguments only planned)}``. A record made
+    before runs recorded their definition is taken as it is."""
+    changed = {}
+    for job in jobs:
+        path = job.out / RECORD_FILE
+        recorded = json.loads(path.read_text()).get("definition") if path.is_file() else None
+        if recorded is not None and recorded != job.definition():
+            now = job.definition()
+            changed[job.name] = ([a for a in recorded if a not in now], [a for a in now if a not in recorded])
+    return changed
 
 
 def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = True,
@@ -111,5 +128,5 @@ def _run_job(job: Job, logs: Path, limit_s: float, env: dict, version: str) -> O
                                "what it made before, so nothing more runs. Another machine or version of the code "
                                "records differently: start this size afresh (another out and archive).")
     if ok and job.done:
-        _record_run(job.out / RECORD_FILE, version, time.perf_counter() - t0)
+        _record_run(job.out / RECORD_FILE, version, time.perf_counter() - t0, job.definition())
     return Outcome(job, "ran" if ok and job.done else "failed", time.perf_counter() - t0, log)

@@ -32,7 +32,7 @@ from reproduction.archive import archive_job, restore
 from reproduction.findings import all_findings
 from reproduction.plan import make_plan, training_session_drained
 from reproduction.report import write_report
-from reproduction.runner import Outcome, run_jobs
+from reproduction.runner import Outcome, changed_jobs, run_jobs
 
 
 @hydra.main(config_path="../configs", config_name="reproduce", version_base=None)
@@ -48,6 +48,13 @@ def main(cfg: DictConfig) -> None:
         if restored:
             print(f"restored {restored} files from the results archive {archive}")
     plan = make_plan(size, out, launcher=str(cfg.launcher), n_jobs=int(cfg.n_jobs), threads=int(cfg.threads))
+    changed = changed_jobs(plan)
+    if changed:  # their files would stand for results of another config, here and on the page
+        lines = "\n".join(f"  {name}: ran with {was} where the config now asks for {now}"
+                           for name, (was, now) in changed.items())
+        raise ValueError(f"jobs in {out} (or restored from {archive}) were run with other settings than "
+                         f"sizes.{cfg.size} now gives:\n{lines}\nRestore those settings, or move the jobs' folders "
+                         "(and their archive) aside to run them anew.")
     jobs = plan
     if cfg.only is not None:  # [] runs nothing: the page is written from the jobs already there
         names = {j.name for j in plan}

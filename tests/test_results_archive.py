@@ -112,3 +112,29 @@ def test_a_data_job_made_anew_must_come_out_as_archived(tmp_path):
     dataset.unlink()
     with pytest.raises(RuntimeError, match="came out otherwise"):
         run_jobs([recording([1.0, 2.5, 3.0])], tmp_path / "logs", 1.0, progress=False)
+
+
+def test_a_job_run_with_other_settings_is_named_wherever_it_ran(tmp_path):
+    """A job's definition ignores where and how it ran (folder, clone, launcher, threads) but not what it
+    computes; a folder whose record holds another definition than the size now asks for is reported."""
+    import yaml
+
+    from reproduction.plan import make_plan
+    from reproduction.runner import _record_run, changed_jobs
+
+    root = Path(__file__).resolve().parents[1]
+    size = yaml.safe_load((root / "configs" / "reproduce.yaml").read_text())["sizes"]["full"]
+    here = make_plan(size, tmp_path / "a")
+    there = make_plan(size, tmp_path / "b", launcher="submitit_slurm", n_jobs=16, threads=4)
+    assert [j.definition() for j in here] == [j.definition() for j in there]
+    longer = make_plan({**size, "train": {**size["train"], "iterations": 30000}}, tmp_path / "a")
+    differ = {j.name for j, k in zip(here, longer) if j.definition() != k.definition()}
+    assert "sweep_k_default" in differ and "demos_default" not in differ and "heatmaps" not in differ
+    k_sweep = next(j for j in here if j.name == "sweep_k_default")
+    k_sweep.out.mkdir(parents=True)
+    _record_run(k_sweep.out / RECORD_FILE, "aaa", 10.0, k_sweep.definition())
+    assert changed_jobs(here) == {}
+    (was, now), = changed_jobs(longer).values()
+    assert was == ["train.iterations=20000"] and now == ["train.iterations=30000"]
+    _record_run(k_sweep.out / RECORD_FILE, "bbb", 5.0)  # a later run without a definition keeps the first's
+    assert json.loads((k_sweep.out / RECORD_FILE).read_text())["definition"] == k_sweep.definition()
