@@ -14,6 +14,8 @@ teachers:              # policy=teachers: the people of a recording session (as 
   session_trials: 1026 # experience drawn over a session this long (1000 kept demos of the hasty family)
   experience_from: null  # a dataset: each trial's person and experience drawn from its training demos' instead
 train_first: false     # sweeps: train into this run folder first (needs the train_skill keys, configs/sweep/)
+skip_done: false       # a run folder holding results.json already (an evaluated model): print it, run nothing
+                       # (scripts/reproduce.py relaunches a sweep's seed this way, its finished models kept)
 seed: 0                # the one seed: held-out starts and the policy's sampling derive from it
 threads: 2
 device: cpu            # "cuda:0" where there is one

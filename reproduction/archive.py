@@ -20,7 +20,7 @@ from pathlib import Path
 
 from assembly_common.atomic_io import atomic_write_bytes
 from assembly_common.plotting import small_png_copy
-from reproduction.plan import Job
+from reproduction.plan import Job, SeededMultirun
 from reproduction.runner import RECORD_FILE
 
 #: kept as they are
@@ -34,44 +34,50 @@ FIGURE_DEPTH = 2
 _SCRATCH = (".archiving-", ".retired-")
 
 
-def archived_files(job_out: Path) -> Iterator[Path]:
-    """The files of a job's folder that the archive keeps, in sorted order."""
-    for path in sorted(job_out.rglob("*")):
+def archived_files(folder: Path, figure_depth: int = FIGURE_DEPTH) -> Iterator[Path]:
+    """The files of a job's folder (or of one of its models, ``figure_depth`` reduced by the model's depth)
+    that the archive keeps, in sorted order."""
+    for path in sorted(folder.rglob("*")):
         if not path.is_file() or path.name in SKIPPED_NAMES:
             continue
         if path.suffix in TEXT_SUFFIXES or (path.suffix == ".png"
-                                            and len(path.relative_to(job_out).parts) <= FIGURE_DEPTH):
+                                            and len(path.relative_to(folder).parts) <= figure_depth):
             yield path
 
 
 def archive_job(job: Job, out: Path, archive: Path) -> int:
     """Copy a finished job's kept files from ``out`` to the same place below ``archive``; returns how many.
 
-    Nothing is copied for a job not done (another machine reruns a half-finished sweep seed by seed anyway) or
-    one whose archived record (``reproduce_job.json``) equals its record here (archived already). The job's
-    earlier archive is replaced as a whole, built beside it first, so a kill leaves the old one or the new one;
-    a lock on the archive keeps two runs (a size running, ``only=[]`` beside it) from replacing it at once.
+    A job not done is left out, but for a sweep (a seeded multirun) still running or killed: its models evaluated
+    so far are archived one by one (each folder with its ``results.json``), so that another machine relaunches
+    their seeds keeping them (``skip_done``). Nothing is copied where the archived record (the job's
+    ``reproduce_job.json``, a model's ``results.json``) equals the one here (archived already). A folder's earlier
+    archive is replaced as a whole, built beside it first, so a kill leaves the old one or the new one; a lock on
+    the archive keeps two runs (a size running, ``only=[]`` beside it) from replacing it at once.
     """
-    if not job.done:
+    if not job.done and not isinstance(job, SeededMultirun):
         return 0
     archive.mkdir(parents=True, exist_ok=True)
     with open(archive / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        return _archive_locked(job, out, archive)
+        if job.done:
+            return _replace(job.out, archive / job.out.relative_to(out), RECORD_FILE, FIGURE_DEPTH)
+        return sum(_replace(model, archive / model.relative_to(out), "results.json",
+                            FIGURE_DEPTH - len(model.relative_to(job.out).parts))
+                   for model in job.finished_models())
 
 
-def _archive_locked(job: Job, out: Path, archive: Path) -> int:
-    rel = job.out.relative_to(out)
-    dst = archive / rel
-    record = job.out / RECORD_FILE
-    if record.is_file() and (dst / RECORD_FILE).is_file() and (dst / RECORD_FILE).read_bytes() == record.read_bytes():
+def _replace(src_dir: Path, dst: Path, record: str, figure_depth: int) -> int:
+    """``dst`` becomes the kept files of ``src_dir``, unless its ``record`` file is the same already."""
+    if (src_dir / record).is_file() and (dst / record).is_file() and \
+            (dst / record).read_bytes() == (src_dir / record).read_bytes():
         return 0
     tmp, old = (dst.with_name(f".{dst.name}{_SCRATCH[0]}{os.getpid()}"),
                 dst.with_name(f".{dst.name}{_SCRATCH[1]}{os.getpid()}"))
     shutil.rmtree(tmp, ignore_errors=True)
     n = 0
-    for src in archived_files(job.out):
-        target = tmp / src.relative_to(job.out)
+    for src in archived_files(src_dir, figure_depth):
+        target = tmp / src.relative_to(src_dir)
         target.parent.mkdir(parents=True, exist_ok=True)
         if src.suffix == ".png":
             small_png_copy(src, target)

@@ -41,8 +41,9 @@ EXPERIMENTS = {
 CONTROLLERS = {"toy_brick": ("toy_brick", "Fig. 5.23-5.24"), "satellite": ("satellite_cube_uncertain", "Fig. 5.21-5.22")}
 
 
-#: argv prefixes that say where and how a job runs, not what it computes: launcher, threads, progress bars
-PLACEMENT = ("hydra/launcher=", "hydra.launcher.", "threads=", "progress=")
+#: argv prefixes that say where and how a job runs, not what it computes: launcher, threads, progress bars,
+#: and the seeded multiruns' skip_done (a relaunched seed keeps its evaluated models)
+PLACEMENT = ("hydra/launcher=", "hydra.launcher.", "threads=", "progress=", "skip_done=")
 
 
 @dataclass(frozen=True)
@@ -120,18 +121,21 @@ class SeededMultirun(Job):
         reported evaluation and every variant; start-up not counted). Unlike the runner's record this survives a
         killed run, and it is what a cluster with one model per node would spend per node."""
         out = []
-        for seed in self.seeds:
-            for leaf in self.leaves:
-                path = self.job_dir(seed, leaf) / "results.json"
-                if path.is_file():
-                    r = json.loads(path.read_text())
-                    out.append(float((r.get("train") or {}).get("wall_s", 0.0)) + float(r.get("wall_s", 0.0))
-                               + sum(float(v.get("wall_s", 0.0)) for v in (r.get("variants") or {}).values()))
+        for model in self.finished_models():
+            r = json.loads((model / "results.json").read_text())
+            out.append(float((r.get("train") or {}).get("wall_s", 0.0)) + float(r.get("wall_s", 0.0))
+                       + sum(float(v.get("wall_s", 0.0)) for v in (r.get("variants") or {}).values()))
         return out
 
     def command(self) -> list[str]:
-        """The multirun over the pending seeds (all of them when none is)."""
-        return [*super().command(), f"seed={_sweep_values(self.pending_seeds() or self.seeds)}"]
+        """The multirun over the pending seeds (all of them when none is); the models of those seeds evaluated
+        already (restored from the archive, or finished before a kill) are kept (``skip_done=true``)."""
+        return [*super().command(), f"seed={_sweep_values(self.pending_seeds() or self.seeds)}", "skip_done=true"]
+
+    def finished_models(self) -> list[Path]:
+        """The folders of the models evaluated so far (``results.json`` there), in seed and value order."""
+        return [self.job_dir(s, leaf) for s in self.seeds for leaf in self.leaves
+                if (self.job_dir(s, leaf) / "results.json").is_file()]
 
 
 def _overrides(prefix: str, values: Mapping) -> list[str]:

@@ -66,15 +66,17 @@ def changed_jobs(jobs: Sequence[Job]) -> dict[str, tuple[list[str], list[str]]]:
 
 
 def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = True,
-             parallel_sweeps: int = 1, on_finished: Callable[[Job], object] | None = None) -> list[Outcome]:
+             parallel_sweeps: int = 1, on_progress: Callable[[Job], object] | None = None,
+             poll_s: float = 60.0) -> list[Outcome]:
     """Run every job of ``jobs`` that is not done; a failing job is logged and the others still run.
 
     Sweeps are gathered (``plot_sweep.py --limit limit_s``) after their multirun. Each job's stdout and
     stderr go to ``logs/<name>.log``. Consecutive seeded multiruns (the section-5.1 sweeps and teachers) run
     ``parallel_sweeps`` at a time: 1 here, where each multirun already fills the cores; on a cluster launcher,
-    where a multirun only waits on its array, as many as there are sweeps. ``on_finished(job)`` is called as
-    soon as a job has run to done (the results archive, :func:`reproduction.archive.archive_job`, so that a kill
-    later loses nothing finished). Returns one :class:`Outcome` per job, in order.
+    where a multirun only waits on its array, as many as there are sweeps. ``on_progress(job)`` is called every
+    ``poll_s`` seconds while a job runs and once more when it has run to done (the results archive,
+    :func:`reproduction.archive.archive_job`, which keeps a sweep's models as they finish: a kill then loses
+    only the models in progress). Returns one :class:`Outcome` per job, in order.
     """
     if parallel_sweeps < 1:
         raise ValueError(f"parallel_sweeps must be at least 1, got {parallel_sweeps}")
@@ -86,9 +88,9 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
 
     def run(job: Job) -> Outcome:
         bar.set_postfix_str(job.name)
-        outcome = _run_job(job, logs, limit_s, env, version)
-        if outcome.status == "ran" and on_finished is not None:
-            on_finished(job)
+        outcome = _run_job(job, logs, limit_s, env, version, on_progress, poll_s)
+        if outcome.status == "ran" and on_progress is not None:
+            on_progress(job)
         return outcome
 
     for seeded, group in groupby(jobs, key=lambda job: isinstance(job, SeededMultirun)):
@@ -101,8 +103,10 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
     return outcomes
 
 
-def _run_job(job: Job, logs: Path, limit_s: float, env: dict, version: str) -> Outcome:
-    """One job: skipped when done, else its command (and a sweep's gather) with the output in its log."""
+def _run_job(job: Job, logs: Path, limit_s: float, env: dict, version: str,
+             on_progress: Callable[[Job], object] | None = None, poll_s: float = 60.0) -> Outcome:
+    """One job: skipped when done, else its command (and a sweep's gather) with the output in its log,
+    ``on_progress(job)`` every ``poll_s`` seconds while it runs."""
     log = logs / f"{job.name}.log"
     if job.done:
         return Outcome(job, "done", 0.0, log)
@@ -114,7 +118,14 @@ def _run_job(job: Job, logs: Path, limit_s: float, env: dict, version: str) -> O
         for cmd in job.commands(limit_s):
             fh.write("$ " + " ".join(cmd) + "\n")
             fh.flush()
-            rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=fh, stderr=subprocess.STDOUT).returncode
+            with subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=fh, stderr=subprocess.STDOUT) as proc:
+                while True:
+                    try:
+                        rc = proc.wait(timeout=poll_s)
+                        break
+                    except subprocess.TimeoutExpired:
+                        if on_progress is not None:
+                            on_progress(job)
             if rc != 0:
                 fh.write(f"exit status {rc}\n")
                 ok = False

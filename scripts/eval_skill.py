@@ -8,7 +8,8 @@ Hydra run folder. The last stdout line is one JSON object with task, rollouts, s
 median_time_s and wall_s (for the longest time limit).
 
 Sweeps (configs/sweep/) set ``train_first=true``: the run trains (:func:`skill_model.jobs.train_job`, as scripts/train_skill.py) into its
-own folder first (resuming if a checkpoint is there), then evaluates that checkpoint.
+own folder first (resuming if a checkpoint is there; ``train_results.json``), then evaluates that checkpoint;
+results.json, written last, marks the model evaluated (``skip_done=true`` then runs nothing).
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ from skill_model.jobs import eval_job, rewrite_positional
 @hydra.main(config_path="../configs", config_name="eval_skill", version_base=None)
 def main(cfg: DictConfig) -> None:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
+    if cfg.skip_done and (out_dir / "results.json").is_file():  # evaluated already (written last, atomically)
+        print(json.dumps(json.loads((out_dir / "results.json").read_text())))
+        return
     results = eval_job(cfg, out_dir)
     write_json(out_dir / "results.json", results)
     print(json.dumps(results))

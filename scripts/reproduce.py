@@ -64,7 +64,7 @@ def main(cfg: DictConfig) -> None:
         jobs = [j for j in plan if j.name in set(cfg.only)]
     ran = run_jobs(jobs, out / "logs", limit_s=float(size["eval"]["time_limits"][0]), progress=bool(cfg.progress),
                    parallel_sweeps=int(cfg.parallel_sweeps),
-                   on_finished=None if archive is None else (lambda job: archive_job(job, out, archive)))
+                   on_progress=None if archive is None else (lambda job: archive_job(job, out, archive)))
     # the page lists every job of the size: those left out by `only` as done or pending
     by_name = {o.job.name: o for o in ran}
     outcomes = [by_name.get(j.name) or Outcome(j, "done" if j.done else "pending", 0.0, out / "logs" / f"{j.name}.log")

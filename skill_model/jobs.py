@@ -175,7 +175,8 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
             raise ValueError("policy=teachers evaluates the demonstrators: there is nothing to train (train_first=false)")
     elif cfg.train_first:
         train_results = train_job(cfg, out_dir)
-        write_json(out_dir / "results.json", train_results)
+        # not results.json: that marks an evaluated model (a sweep killed in evaluation must evaluate it again)
+        write_json(out_dir / "train_results.json", train_results)
         checkpoint = Path(train_results["checkpoint"])
     else:
         checkpoint = Path(to_absolute_path(str(cfg.checkpoint)))

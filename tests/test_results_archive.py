@@ -75,12 +75,12 @@ def test_the_archive_follows_the_jobs_record_and_skips_unfinished_jobs(tmp_path)
     assert archive_job(data, out, archive) == 0  # without its dataset it is not done
 
 
-def test_the_runner_hands_over_each_job_it_finished(tmp_path):
-    """``on_finished`` sees every job that ran to done, as it finishes, and no job that was done already or
-    failed."""
-    def writes(result: Path) -> tuple[str, ...]:
-        return ("-c", f"import pathlib; p = pathlib.Path({str(result)!r}); p.parent.mkdir(parents=True, "
-                      "exist_ok=True); p.write_text('{}')")
+def test_the_runner_hands_over_each_job_as_it_runs_and_when_it_finished(tmp_path):
+    """``on_progress`` sees every job that ran to done when it finishes, a long one also while it runs, and no
+    job that was done already or failed."""
+    def writes(result: Path, sleep_s: float = 0.0) -> tuple[str, ...]:
+        return ("-c", f"import pathlib, time; time.sleep({sleep_s}); p = pathlib.Path({str(result)!r}); "
+                      "p.parent.mkdir(parents=True, exist_ok=True); p.write_text('{}')")
 
     ran = Job("ran", "data", "-", writes(tmp_path / "a" / "results.json"), tmp_path / "a")
     done = Job("done", "data", "-", writes(tmp_path / "b" / "results.json"), tmp_path / "b")
@@ -88,8 +88,31 @@ def test_the_runner_hands_over_each_job_it_finished(tmp_path):
     (tmp_path / "b" / "results.json").write_text("{}")
     failed = Job("failed", "data", "-", ("-c", "raise SystemExit(3)"), tmp_path / "c")
     seen = []
-    outcomes = run_jobs([ran, done, failed], tmp_path / "logs", limit_s=1.0, progress=False, on_finished=seen.append)
+    outcomes = run_jobs([ran, done, failed], tmp_path / "logs", limit_s=1.0, progress=False, on_progress=seen.append)
     assert [o.status for o in outcomes] == ["ran", "done", "failed"] and seen == [ran]
+    slow = Job("slow", "data", "-", writes(tmp_path / "d" / "results.json", 1.5), tmp_path / "d")
+    seen.clear()
+    run_jobs([slow], tmp_path / "logs", limit_s=1.0, progress=False, on_progress=seen.append, poll_s=0.25)
+    assert len(seen) >= 4 and set(seen) == {slow}  # polled while sleeping, then once when finished
+
+
+def test_a_sweep_cut_off_keeps_its_evaluated_models(tmp_path):
+    """A sweep killed half-way: its evaluated models are archived one by one (per-model figures left out), and
+    restored elsewhere they stand as evaluated while their seed is still pending."""
+    out, archive, fresh = tmp_path / "out", tmp_path / "archive", tmp_path / "fresh"
+    sweep = _finished_sweep(out)
+    (sweep.out / "sweep.csv").unlink()
+    (sweep.out / RECORD_FILE).unlink()
+    (sweep.job_dir(2, "k_4") / "results.json").unlink()  # in training when the machine went
+    assert not sweep.done and archive_job(sweep, out, archive) == 3 * 3  # three models: results, rollouts, overrides
+    kept = _files(archive / "5.1" / "sweep_k_default")
+    assert "seed_2/k_1/results.json" in kept and not [f for f in kept if f.startswith("seed_2/k_4")]
+    assert not [f for f in kept if f.endswith((".png", ".pt", "hydra.yaml"))]
+    assert archive_job(sweep, out, archive) == 0  # the same models: archived already
+    restore(archive, fresh)
+    moved = SeededMultirun(**{**sweep.__dict__, "out": fresh / "5.1" / "sweep_k_default"})
+    assert moved.pending_seeds() == [2] and len(moved.finished_models()) == 3
+    assert moved.command()[-2:] == ["seed=2", "skip_done=true"]  # its evaluated k = 1 is kept, k = 4 runs
 
 
 def test_a_data_job_made_anew_must_come_out_as_archived(tmp_path):

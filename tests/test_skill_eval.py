@@ -182,6 +182,11 @@ def test_eval_skill_script_on_a_tiny_checkpoint(tmp_path):
         assert len(list(csv.DictReader(fh))) == 5
     for key in ("boxplot_png", "distance_png", "rrd"):
         assert Path(out[key]).stat().st_size > 0
+    # relaunched into its folder with skip_done (a sweep's seed run again): the evaluated model is kept as it is
+    (tmp_path / "eval" / "rollouts.csv").unlink()
+    again = _run([ROOT / "scripts" / "eval_skill.py", tmp_path / "train" / "checkpoint.pt",
+                  f"hydra.run.dir={tmp_path / 'eval'}", "skip_done=true", "progress=false"])
+    assert again == out and not (tmp_path / "eval" / "rollouts.csv").exists()
 
 
 def test_baselines_sweep_smoke_and_plot(tmp_path):
