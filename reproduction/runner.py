@@ -59,8 +59,8 @@ def changed_jobs(jobs: Sequence[Job]) -> dict[str, tuple[list[str], list[str]]]:
     for job in jobs:
         path = job.out / RECORD_FILE
         recorded = json.loads(path.read_text()).get("definition") if path.is_file() else None
-        if recorded is not None and recorded != job.definition():
-            now = job.definition()
+        now = job.definition()
+        if recorded is not None and recorded != now:
             changed[job.name] = ([a for a in recorded if a not in now], [a for a in now if a not in recorded])
     return changed
 
