@@ -18,6 +18,20 @@ def write_json(path: str | Path, data, sort_keys: bool = False) -> Path:
     return atomic_write_text(path, json.dumps(data, indent=2, sort_keys=sort_keys))
 
 
+def is_evaluated(folder: str | Path) -> bool:
+    """Whether ``folder`` holds a finished closed-loop evaluation: a ``results.json`` with a ``success_rate``.
+
+    ``scripts/eval_skill.py`` writes that file last, so it marks a sweep model evaluated; the content check also
+    rejects the training-only ``results.json`` that code before the ``train_results.json`` split left in a model
+    killed during its evaluation (or an unreadable, half-copied file), which must be evaluated again.
+    """
+    path = Path(folder) / "results.json"
+    try:
+        return "success_rate" in json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+
+
 def write_csv(path: str | Path, header: Sequence[str], rows: Iterable[Sequence]) -> Path:
     """Write a CSV with one ``header`` row and then ``rows``, atomically; returns ``path``."""
     text = io.StringIO()

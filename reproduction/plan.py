@@ -14,6 +14,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from assembly_common.results import is_evaluated
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: section-5.1 sweeps: config name, swept key, thesis figure
@@ -95,7 +97,7 @@ class SeededMultirun(Job):
 
     Each job's folder is named by its seed and swept value (``leaves``), never by the launch order, so adding
     seeds to a size keeps every finished job where it is; :meth:`command` sweeps only the seeds with a job
-    left to run. Done when every job's ``results.json`` exists, and ``out/marker`` (the gathered sweep) if set.
+    left to run. Done when every job is evaluated (``results.json`` with its rates), and ``out/marker`` (the gathered sweep) if set.
     """
 
     marker: str | None = None
@@ -106,8 +108,7 @@ class SeededMultirun(Job):
         return self.out / f"seed_{seed}" / leaf
 
     def pending_seeds(self) -> list[int]:
-        return [s for s in self.seeds if not all((self.job_dir(s, leaf) / "results.json").is_file()
-                                                 for leaf in self.leaves)]
+        return [s for s in self.seeds if not all(is_evaluated(self.job_dir(s, leaf)) for leaf in self.leaves)]
 
     @property
     def done(self) -> bool:
@@ -133,9 +134,9 @@ class SeededMultirun(Job):
         return [*super().command(), f"seed={_sweep_values(self.pending_seeds() or self.seeds)}", "skip_done=true"]
 
     def finished_models(self) -> list[Path]:
-        """The folders of the models evaluated so far (``results.json`` there), in seed and value order."""
-        return [self.job_dir(s, leaf) for s in self.seeds for leaf in self.leaves
-                if (self.job_dir(s, leaf) / "results.json").is_file()]
+        """The folders of the models evaluated so far (:func:`assembly_common.results.is_evaluated`), in seed and
+        value order."""
+        return [self.job_dir(s, leaf) for s in self.seeds for leaf in self.leaves if is_evaluated(self.job_dir(s, leaf))]
 
 
 def _overrides(prefix: str, values: Mapping) -> list[str]:

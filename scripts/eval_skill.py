@@ -22,14 +22,14 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from assembly_common.results import write_json
+from assembly_common.results import is_evaluated, write_json
 from skill_model.jobs import eval_job, rewrite_positional
 
 
 @hydra.main(config_path="../configs", config_name="eval_skill", version_base=None)
 def main(cfg: DictConfig) -> None:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
-    if cfg.skip_done and (out_dir / "results.json").is_file():  # evaluated already (written last, atomically)
+    if cfg.skip_done and is_evaluated(out_dir):  # results.json is written last, atomically
         print(json.dumps(json.loads((out_dir / "results.json").read_text())))
         return
     results = eval_job(cfg, out_dir)

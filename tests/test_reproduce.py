@@ -184,12 +184,12 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert not sweep.done  # gathered, but no job has run
     for memory in (1, 5, 10, 25, 50, 100):  # seed 0 finished, seeds 2 and 3 not yet: only they run
         (sweep.job_dir(0, f"memory_{memory}")).mkdir(parents=True)
-        (sweep.job_dir(0, f"memory_{memory}") / "results.json").write_text("{}")
+        (sweep.job_dir(0, f"memory_{memory}") / "results.json").write_text('{"success_rate": 0.5}')
     assert not sweep.done and "seed=2,3" in sweep.command()
     for seed in (2, 3):
         for memory in (1, 5, 10, 25, 50, 100):
             sweep.job_dir(seed, f"memory_{memory}").mkdir(parents=True)
-            (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text("{}")
+            (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text('{"success_rate": 0.5}')
     assert sweep.done  # a relaunch skips it
     (sweep.out / "sweep.csv").unlink()  # every model there, the gather lost: only the gather runs again
     assert not sweep.done and [c[1] for c in sweep.commands(12.0)] == ["scripts/plot_sweep.py"]
@@ -419,7 +419,7 @@ def test_model_time_is_read_from_the_models_files_and_survives_a_killed_run(tmp_
     for leaf, train_s in (("k_1", 100.0), ("k_4", 300.0)):  # seed 0 done, seed 2 killed before its models
         sweep.job_dir(0, leaf).mkdir(parents=True)
         (sweep.job_dir(0, leaf) / "results.json").write_text(json.dumps(
-            {"train": {"wall_s": train_s}, "wall_s": 20.0, "variants": {"fixed": {"wall_s": 5.0}}}))
+            {"success_rate": 0.5, "train": {"wall_s": train_s}, "wall_s": 20.0, "variants": {"fixed": {"wall_s": 5.0}}}))
     assert sweep.model_seconds() == [125.0, 325.0]
     page = write_report([], [Outcome(sweep, "pending", 0.0, tmp_path / "log")], tmp_path / "r.md", "full", {}, "cmd")
     assert "| sweep_k_default | 5.1 | pending | 2 / 4 | — | 450, 325 | — |" in page.read_text()
@@ -450,8 +450,8 @@ def test_sweeps_run_side_by_side_when_asked_and_keep_their_order(tmp_path):
     from reproduction.runner import run_jobs
 
     def finishing(out: Path, result: Path) -> tuple[str, ...]:
-        return ("-c", f"import pathlib, time; time.sleep(1.5); p = pathlib.Path({str(result)!r}); "
-                      "p.parent.mkdir(parents=True, exist_ok=True); p.write_text('{}')")
+        return ("-c", f"import json, pathlib, time; time.sleep(1.5); p = pathlib.Path({str(result)!r}); "
+                      "p.parent.mkdir(parents=True, exist_ok=True); p.write_text(json.dumps(dict(success_rate=0.5)))")
 
     first = Job("first", "data", "-", finishing(tmp_path / "a", tmp_path / "a" / "results.json"), tmp_path / "a")
     sweeps = [SeededMultirun(f"sweep_{i}", "5.1", "-", finishing(tmp_path / f"s{i}", tmp_path / f"s{i}" / "seed_0" / "results.json"),

@@ -21,7 +21,7 @@ def _finished_sweep(out: Path) -> SeededMultirun:
         for leaf in sweep.leaves:
             d = sweep.job_dir(seed, leaf)
             (d / ".hydra").mkdir(parents=True)
-            (d / "results.json").write_text(json.dumps({"seed": seed, "leaf": leaf}))
+            (d / "results.json").write_text(json.dumps({"seed": seed, "leaf": leaf, "success_rate": 0.5}))
             (d / "rollouts.csv").write_text("start,success\n0,1\n")
             (d / "checkpoint.pt").write_bytes(b"\0" * 1000)
             (d / ".hydra" / "overrides.yaml").write_text(f"- seed={seed}\n")
@@ -113,6 +113,19 @@ def test_a_sweep_cut_off_keeps_its_evaluated_models(tmp_path):
     moved = SeededMultirun(**{**sweep.__dict__, "out": fresh / "5.1" / "sweep_k_default"})
     assert moved.pending_seeds() == [2] and len(moved.finished_models()) == 3
     assert moved.command()[-2:] == ["seed=2", "skip_done=true"]  # its evaluated k = 1 is kept, k = 4 runs
+
+
+def test_a_model_without_its_evaluation_is_not_taken_as_evaluated(tmp_path):
+    """Only a results.json with success rates marks a model evaluated: the training-only results.json that older
+    code left in a model killed during evaluation, or a half-written file, leaves its seed pending and unarchived."""
+    out, archive = tmp_path / "out", tmp_path / "archive"
+    sweep = _finished_sweep(out)
+    (sweep.out / "sweep.csv").unlink()
+    (sweep.job_dir(0, "k_4") / "results.json").write_text(json.dumps({"best_eval_loss": 1.0, "iterations": 5}))
+    (sweep.job_dir(2, "k_1") / "results.json").write_text('{"success_rate": 0.')
+    assert sweep.pending_seeds() == [0, 2] and not sweep.done
+    assert sweep.finished_models() == [sweep.job_dir(0, "k_1"), sweep.job_dir(2, "k_4")]
+    assert archive_job(sweep, out, archive) == 2 * 3
 
 
 def test_a_data_job_made_anew_must_come_out_as_archived(tmp_path):

@@ -187,6 +187,12 @@ def test_eval_skill_script_on_a_tiny_checkpoint(tmp_path):
     again = _run([ROOT / "scripts" / "eval_skill.py", tmp_path / "train" / "checkpoint.pt",
                   f"hydra.run.dir={tmp_path / 'eval'}", "skip_done=true", "progress=false"])
     assert again == out and not (tmp_path / "eval" / "rollouts.csv").exists()
+    # a training-only results.json (older code, killed in evaluation) does not count: the model is evaluated again
+    (tmp_path / "eval" / "results.json").write_text(json.dumps({"best_eval_loss": 1.0}))
+    redone = _run([ROOT / "scripts" / "eval_skill.py", tmp_path / "train" / "checkpoint.pt",
+                   f"hydra.run.dir={tmp_path / 'eval'}", "skip_done=true", "progress=false", "eval.rollouts=5",
+                   "eval.batch=3", "eval.time_limits=[0.2,0.3]", "eval.record_worlds=0", "threads=1"])
+    assert redone["rollouts"] == 5 and "success_rate" in redone and (tmp_path / "eval" / "rollouts.csv").is_file()
 
 
 def test_baselines_sweep_smoke_and_plot(tmp_path):
