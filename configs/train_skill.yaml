@@ -13,6 +13,8 @@ seed: 0                # the one seed: weights, sampler, held-out set and dropou
 threads: 2             # torch intra-op threads (nn.LSTM on CPU gains little beyond 2)
 device: cpu            # "cuda:0" where there is one
 resume: true           # continue from <run dir>/checkpoint.pt if it exists
+reuse_trained: null    # a folder: copy a finished run below it with the same training inputs instead of training
+                       # again (skill_model/reuse.py; scripts/reproduce.py passes its 5.1 folder)
 progress: true
 
 train:

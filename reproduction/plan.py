@@ -44,8 +44,9 @@ CONTROLLERS = {"toy_brick": ("toy_brick", "Fig. 5.23-5.24"), "satellite": ("sate
 
 
 #: argv prefixes that say where and how a job runs, not what it computes: launcher, threads, progress bars,
-#: and the seeded multiruns' skip_done (a relaunched seed keeps its evaluated models)
-PLACEMENT = ("hydra/launcher=", "hydra.launcher.", "threads=", "progress=", "skip_done=")
+#: the seeded multiruns' skip_done (a relaunched seed keeps its evaluated models) and the sweeps' reuse_trained
+#: (a model another sweep trained from the same inputs is copied: training is deterministic, skill_model/reuse.py)
+PLACEMENT = ("hydra/launcher=", "hydra.launcher.", "threads=", "progress=", "skip_done=", "reuse_trained=")
 
 
 @dataclass(frozen=True)
@@ -118,13 +119,14 @@ class SeededMultirun(Job):
         return bool(self.pending_seeds())  # every model there: only the gather is left, if any
 
     def model_seconds(self) -> list[float]:
-        """Seconds each finished model took to train and evaluate, from its ``results.json`` (training, the
-        reported evaluation and every variant; start-up not counted). Unlike the runner's record this survives a
-        killed run, and it is what a cluster with one model per node would spend per node."""
+        """Seconds each finished model took to train and evaluate, from its ``results.json`` (training unless it
+        was copied from another sweep's identical model, the reported evaluation and every variant; start-up not
+        counted). Unlike the runner's record this survives a killed run."""
         out = []
         for model in self.finished_models():
             r = json.loads((model / "results.json").read_text())
-            out.append(float((r.get("train") or {}).get("wall_s", 0.0)) + float(r.get("wall_s", 0.0))
+            train = r.get("train") or {}
+            out.append((0.0 if train.get("reused_from") else float(train.get("wall_s", 0.0))) + float(r.get("wall_s", 0.0))
                        + sum(float(v.get("wall_s", 0.0)) for v in (r.get("variants") or {}).values()))
         return out
 
@@ -241,7 +243,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             value = "${hydra:runtime.choices.skill}" if key == "skill" else "${" + key + "}"
             jobs.append(SeededMultirun(f"sweep_{name}_{family}", "5.1", figure, (
                 "scripts/eval_skill.py", "--multirun", "--config-name", f"sweep/{name}", f"dataset={dataset_path(out, family)}",
-                f"{key}={_sweep_values(values)}", f"threads={threads}", *sizing, *launch, f"hydra.sweep.dir={sweep_dir}",
+                f"{key}={_sweep_values(values)}", f"threads={threads}", *sizing, *launch, f"reuse_trained={out / '5.1'}",
+                f"hydra.sweep.dir={sweep_dir}",
                 "hydra.sweep.subdir=seed_${seed}/" + f"{name}_{value}"), sweep_dir, marker="sweep.csv",
                 seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values)))
             if name == "k":

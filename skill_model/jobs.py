@@ -22,6 +22,7 @@ from skill_model.model import ModelConfig
 from skill_model.params import budget_for_k, count_parameters, units_for_budget
 from skill_model.plateaus import first_passage, write_distance_curves
 from skill_model.policy import SkillPolicy
+from skill_model.reuse import adopt, find_trained, training_identity
 from skill_model.teachers import TeacherPolicy, recorded_people
 from skill_model.training import TrainConfig, train
 from warp_assembly.demos.dataset import DemoDataset, load_demos
@@ -67,12 +68,9 @@ def select_demos(data: DemoDataset, train_mask: str, valid_mask: str) -> tuple[l
     return train_demos, valid_demos
 
 
-def train_job(cfg: DictConfig, out_dir: Path) -> dict:
-    """Train the skill ``cfg.skill`` on ``cfg.dataset`` into ``out_dir`` (resuming); returns results.json's dict.
-
-    Writes checkpoint.pt, curve.csv and curve.png (:func:`skill_model.training.train`).
-    """
-    torch.set_num_threads(int(cfg.threads))
+def training_inputs(cfg: DictConfig) -> tuple[ModelConfig, TrainConfig, Path, list, list]:
+    """What a training run of ``cfg`` trains on: ``(model config, train config, dataset path, training demos,
+    held-out demos)`` — the model's units from its parameter budget (section 5.1.3), the demos by filter key."""
     sk = cfg.skill
     features = parse_features(sk.features)
     budget = budget_for_k(sk.k, sk.param_budget, {int(k): int(v) for k, v in sk.budget_exceptions.items()})
@@ -83,7 +81,26 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
     train_cfg = TrainConfig(**OmegaConf.to_container(cfg.train), seed=int(cfg.seed), device=str(cfg.device))
     dataset = Path(to_absolute_path(cfg.dataset))
     train_demos, valid_demos = select_demos(load_demos(dataset), str(cfg.train_mask), str(cfg.valid_mask))
-    result = train(model_cfg, train_demos, valid_demos, train_cfg, out_dir, resume=bool(cfg.resume),
+    return model_cfg, train_cfg, dataset, train_demos, valid_demos
+
+
+def train_job(cfg: DictConfig, out_dir: Path) -> dict:
+    """Train the skill ``cfg.skill`` on ``cfg.dataset`` into ``out_dir`` (resuming); returns results.json's dict.
+
+    Writes checkpoint.pt, curve.csv and curve.png (:func:`skill_model.training.train`). With ``cfg.reuse_trained``
+    (a folder) and nothing trained in ``out_dir`` yet, a finished run below that folder with the same
+    :func:`skill_model.reuse.training_identity` is copied instead of trained again (``reused_from`` says which).
+    """
+    torch.set_num_threads(int(cfg.threads))
+    model_cfg, train_cfg, dataset, train_demos, valid_demos = training_inputs(cfg)
+    identity = training_identity(model_cfg, train_cfg, train_demos, valid_demos, int(cfg.threads))
+    reused_from = None
+    if cfg.get("reuse_trained") and not (out_dir / "checkpoint.pt").exists():
+        reused_from = find_trained(to_absolute_path(str(cfg.reuse_trained)), identity, exclude=out_dir)
+        if reused_from is not None:
+            adopt(reused_from, out_dir)
+    # a taken-over checkpoint is finished: resuming it checks its configs against ours and trains nothing
+    result = train(model_cfg, train_demos, valid_demos, train_cfg, out_dir, resume=bool(cfg.resume) or reused_from is not None,
                    progress=bool(cfg.progress))
     curve = result.curve
     trained = [r for r in curve if r["iteration"] > 0]
@@ -95,13 +112,13 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
         "train_demos": len(train_demos),
         "valid_demos": len(valid_demos),
         "model": model_cfg.to_dict(),
-        "parameters": count_parameters(sk.cell, sk.head, model_cfg.n_inputs, units, sk.k),
+        "parameters": count_parameters(model_cfg.cell, model_cfg.head, model_cfg.n_inputs, model_cfg.units, model_cfg.k),
         "memory": train_cfg.memory,
         "iterations": int(curve[-1]["iteration"]),
         "final_eval_loss": curve[-1]["eval_loss"],
         "best_eval_loss": min(r["eval_loss"] for r in curve),
         "final_eval_mse": curve[-1]["eval_mse"],
-        "loss": "nll" if sk.head == "mdn" else "mse",
+        "loss": "nll" if model_cfg.head == "mdn" else "mse",
         "time_to_plateau_s": plateau_s,
         "plateau_iteration": plateau_it,
         "iterations_per_s": curve[-1]["iteration"] / wall if trained and wall > 0 else None,
@@ -110,6 +127,8 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
         "checkpoint": str(result.checkpoint),
         "curve_csv": str(result.curve_csv),
         "curve_png": str(result.curve_png),
+        "identity": identity,
+        "reused_from": str(reused_from) if reused_from is not None else None,
     }
 
 

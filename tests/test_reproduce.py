@@ -178,6 +178,8 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert f"checkpoint={tmp_path}/5.1/sweep_k_default/seed_${{seed}}/k_${{k}}/checkpoint.pt" in decoding.argv
     sweep = next(j for j in jobs if j.name == "sweep_memory_default")
     assert "train.memory=1,5,10,25,50,100" in sweep.argv and "seed=0,2,3" in sweep.command()
+    # a model another sweep trained from the same inputs is copied (skill_model/reuse.py): not part of the definition
+    assert f"reuse_trained={tmp_path}/5.1" in sweep.argv and not [a for a in sweep.definition() if "reuse" in a]
     assert not sweep.done
     sweep.out.mkdir(parents=True)
     (sweep.out / "sweep.csv").write_text("job\n")

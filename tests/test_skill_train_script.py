@@ -69,3 +69,53 @@ def test_select_demos_unions_masks_and_never_trains_on_held_out_demos(tmp_path):
     assert {id(d) for d in valid} == {id(by_key[k]) for k in ds.masks["valid"]}
     with pytest.raises(ValueError, match="no filter key 'q9'"):
         select_demos(ds, "q0_q1+q9", "valid")
+
+
+def _state(checkpoint):
+    from skill_model.checkpoint import load_checkpoint
+
+    return load_checkpoint(checkpoint)["model_state"]
+
+
+def test_a_model_trained_already_is_taken_over_not_trained_again(tmp_path):
+    """reuse_trained: a run with the same training inputs copies the finished one (bit for bit what training
+    would have given, since a fresh run reproduces it exactly); a changed seed, mask or dataset trains anew."""
+    import torch
+
+    data = tmp_path / "tiny.hdf5"
+    _write_tiny_dataset(data)
+    args = ("train.memory=4", "train.iterations=20")
+    first = _run(tmp_path / "sweeps" / "a", data, *args)
+    assert len(first["identity"]) == 64 and first["reused_from"] is None
+    fresh = _run(tmp_path / "fresh", data, *args)  # what training again gives: exactly the same model
+    assert fresh["identity"] == first["identity"] and fresh["final_eval_loss"] == first["final_eval_loss"]
+    a, b = _state(tmp_path / "sweeps" / "a" / "checkpoint.pt"), _state(tmp_path / "fresh" / "checkpoint.pt")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+    taken = _run(tmp_path / "sweeps" / "b", data, *args, f"reuse_trained={tmp_path / 'sweeps'}")
+    assert taken["reused_from"] == str(tmp_path / "sweeps" / "a")
+    assert (tmp_path / "sweeps" / "b" / "checkpoint.pt").read_bytes() == (tmp_path / "sweeps" / "a" / "checkpoint.pt").read_bytes()
+    same = {k for k in first if k not in ("checkpoint", "curve_csv", "curve_png", "reused_from")}
+    assert {k: taken[k] for k in same} == {k: first[k] for k in same}
+    assert (tmp_path / "sweeps" / "b" / "curve.csv").read_text() == (tmp_path / "sweeps" / "a" / "curve.csv").read_text()
+    # anything that changes the model: trained anew, with another identity
+    for name, extra in (("seed", "seed=1"), ("mask", "train_mask=q0_q1+q1_q2+q2_q3"), ("noise", "train.wrench_input_noise=1.0")):
+        other = _run(tmp_path / "sweeps" / name, data, *args, extra, f"reuse_trained={tmp_path / 'sweeps'}")
+        assert other["reused_from"] is None and other["identity"] != first["identity"], name
+
+
+def test_the_training_identity_sees_every_byte_of_the_data():
+    from skill_model.model import ModelConfig
+    from skill_model.reuse import training_identity
+    from skill_model.training import TrainConfig
+
+    demos = synthetic_demos(4, seed=0, min_steps=30, max_steps=40)
+    base = training_identity(ModelConfig(), TrainConfig(), demos[:3], demos[3:], 1)
+    assert base == training_identity(ModelConfig(), TrainConfig(), demos[:3], demos[3:], 1)
+    nudged = [dataset.Demo(x=d.x, x_dot=d.x_dot, f_h=d.f_h.copy(), t=d.t) for d in demos]
+    nudged[1].f_h[7, 2] = np.nextafter(nudged[1].f_h[7, 2], np.inf)
+    assert training_identity(ModelConfig(), TrainConfig(), nudged[:3], nudged[3:], 1) != base
+    assert training_identity(ModelConfig(), TrainConfig(), demos[:2], demos[2:], 1) != base  # another split
+    assert training_identity(ModelConfig(), TrainConfig(), demos[:3], demos[3:], 2) != base  # another thread count
+    assert training_identity(ModelConfig(k=8), TrainConfig(), demos[:3], demos[3:], 1) != base
+    assert training_identity(ModelConfig(), TrainConfig(iterations=10), demos[:3], demos[3:], 1) != base
