@@ -98,7 +98,8 @@ class SeededMultirun(Job):
 
     Each job's folder is named by its seed and swept value (``leaves``), never by the launch order, so adding
     seeds to a size keeps every finished job where it is; :meth:`command` sweeps only the seeds with a job
-    left to run. Done when every job is evaluated (``results.json`` with its rates), and ``out/marker`` (the gathered sweep) if set.
+    left to run. Done when every job is evaluated (``results.json`` with its rates), and ``out/marker`` (the
+    gathered sweep) if set.
     """
 
     marker: str | None = None
@@ -126,7 +127,8 @@ class SeededMultirun(Job):
         for model in self.finished_models():
             r = json.loads((model / "results.json").read_text())
             train = r.get("train") or {}
-            out.append((0.0 if train.get("reused_from") else float(train.get("wall_s", 0.0))) + float(r.get("wall_s", 0.0))
+            trained_s = 0.0 if train.get("reused_from") else float(train.get("wall_s", 0.0))
+            out.append(trained_s + float(r.get("wall_s", 0.0))
                        + sum(float(v.get("wall_s", 0.0)) for v in (r.get("variants") or {}).values()))
         return out
 
@@ -243,8 +245,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             value = "${hydra:runtime.choices.skill}" if key == "skill" else "${" + key + "}"
             jobs.append(SeededMultirun(f"sweep_{name}_{family}", "5.1", figure, (
                 "scripts/eval_skill.py", "--multirun", "--config-name", f"sweep/{name}", f"dataset={dataset_path(out, family)}",
-                f"{key}={_sweep_values(values)}", f"threads={threads}", *sizing, *launch, f"reuse_trained={out / '5.1'}",
-                f"hydra.sweep.dir={sweep_dir}",
+                f"{key}={_sweep_values(values)}", f"threads={threads}", *sizing, *launch,
+                f"reuse_trained={out / '5.1'}", f"hydra.sweep.dir={sweep_dir}",
                 "hydra.sweep.subdir=seed_${seed}/" + f"{name}_{value}"), sweep_dir, marker="sweep.csv",
                 seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values)))
             if name == "k":

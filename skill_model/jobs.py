@@ -89,19 +89,22 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
 
     Writes checkpoint.pt, curve.csv and curve.png (:func:`skill_model.training.train`). With ``cfg.reuse_trained``
     (a folder) and nothing trained in ``out_dir`` yet, a finished run below that folder with the same
-    :func:`skill_model.reuse.training_identity` is copied instead of trained again (``reused_from`` says which).
+    :func:`skill_model.reuse.training_identity` is copied instead of trained again (``reused_from``: its folder,
+    relative to that one).
     """
     torch.set_num_threads(int(cfg.threads))
     model_cfg, train_cfg, dataset, train_demos, valid_demos = training_inputs(cfg)
     identity = training_identity(model_cfg, train_cfg, train_demos, valid_demos, int(cfg.threads))
     reused_from = None
     if cfg.get("reuse_trained") and not (out_dir / "checkpoint.pt").exists():
-        reused_from = find_trained(to_absolute_path(str(cfg.reuse_trained)), identity, exclude=out_dir)
-        if reused_from is not None:
-            adopt(reused_from, out_dir)
+        root = Path(to_absolute_path(str(cfg.reuse_trained)))
+        found = find_trained(root, identity, exclude=out_dir)
+        if found is not None:
+            adopt(found, out_dir)
+            reused_from = found.relative_to(root).as_posix()  # the same on every machine (the archive keeps it)
     # a taken-over checkpoint is finished: resuming it checks its configs against ours and trains nothing
-    result = train(model_cfg, train_demos, valid_demos, train_cfg, out_dir, resume=bool(cfg.resume) or reused_from is not None,
-                   progress=bool(cfg.progress))
+    result = train(model_cfg, train_demos, valid_demos, train_cfg, out_dir,
+                   resume=bool(cfg.resume) or reused_from is not None, progress=bool(cfg.progress))
     curve = result.curve
     trained = [r for r in curve if r["iteration"] > 0]
     plateau_s, plateau_it = time_to_plateau(curve)
@@ -112,7 +115,8 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
         "train_demos": len(train_demos),
         "valid_demos": len(valid_demos),
         "model": model_cfg.to_dict(),
-        "parameters": count_parameters(model_cfg.cell, model_cfg.head, model_cfg.n_inputs, model_cfg.units, model_cfg.k),
+        "parameters": count_parameters(model_cfg.cell, model_cfg.head, model_cfg.n_inputs, model_cfg.units,
+                                       model_cfg.k),
         "memory": train_cfg.memory,
         "iterations": int(curve[-1]["iteration"]),
         "final_eval_loss": curve[-1]["eval_loss"],
@@ -128,7 +132,7 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
         "curve_csv": str(result.curve_csv),
         "curve_png": str(result.curve_png),
         "identity": identity,
-        "reused_from": str(reused_from) if reused_from is not None else None,
+        "reused_from": reused_from,
     }
 
 

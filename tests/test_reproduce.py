@@ -423,6 +423,11 @@ def test_model_time_is_read_from_the_models_files_and_survives_a_killed_run(tmp_
         (sweep.job_dir(0, leaf) / "results.json").write_text(json.dumps(
             {"success_rate": 0.5, "train": {"wall_s": train_s}, "wall_s": 20.0, "variants": {"fixed": {"wall_s": 5.0}}}))
     assert sweep.model_seconds() == [125.0, 325.0]
+    (sweep.job_dir(0, "k_4") / "results.json").write_text(json.dumps(  # copied from another sweep: evaluated only
+        {"success_rate": 0.5, "train": {"wall_s": 300.0, "reused_from": "sweep_x/seed_0/x_4"}, "wall_s": 20.0}))
+    assert sweep.model_seconds() == [125.0, 20.0]
+    (sweep.job_dir(0, "k_4") / "results.json").write_text(json.dumps(
+        {"success_rate": 0.5, "train": {"wall_s": 300.0}, "wall_s": 20.0, "variants": {"fixed": {"wall_s": 5.0}}}))
     page = write_report([], [Outcome(sweep, "pending", 0.0, tmp_path / "log")], tmp_path / "r.md", "full", {}, "cmd")
     assert "| sweep_k_default | 5.1 | pending | 2 / 4 | — | 450, 325 | — |" in page.read_text()
 

@@ -93,7 +93,7 @@ def test_a_model_trained_already_is_taken_over_not_trained_again(tmp_path):
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
     taken = _run(tmp_path / "sweeps" / "b", data, *args, f"reuse_trained={tmp_path / 'sweeps'}")
-    assert taken["reused_from"] == str(tmp_path / "sweeps" / "a")
+    assert taken["reused_from"] == "a"  # relative to reuse_trained: the same on every machine
     assert (tmp_path / "sweeps" / "b" / "checkpoint.pt").read_bytes() == (tmp_path / "sweeps" / "a" / "checkpoint.pt").read_bytes()
     same = {k for k in first if k not in ("checkpoint", "curve_csv", "curve_png", "reused_from")}
     assert {k: taken[k] for k in same} == {k: first[k] for k in same}
