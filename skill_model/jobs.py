@@ -100,8 +100,9 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
         root = Path(to_absolute_path(str(cfg.reuse_trained)))
         found = find_trained(root, identity, exclude=out_dir)
         if found is not None:
-            adopt(found, out_dir)
-            reused_from = found.relative_to(root).as_posix()  # the same on every machine (the archive keeps it)
+            folder, record = found
+            adopt(folder, out_dir, int(record["iterations"]))
+            reused_from = folder.relative_to(root).as_posix()  # the same on every machine (the archive keeps it)
     # a taken-over checkpoint is finished: resuming it checks its configs against ours and trains nothing
     result = train(model_cfg, train_demos, valid_demos, train_cfg, out_dir,
                    resume=bool(cfg.resume) or reused_from is not None, progress=bool(cfg.progress))

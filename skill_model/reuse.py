@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skill_model.checkpoint import load_checkpoint
 from skill_model.features import DemoLike
 from skill_model.model import ModelConfig
 from skill_model.training import TrainConfig
@@ -47,9 +48,11 @@ def training_identity(model_config: ModelConfig, train_config: TrainConfig, trai
     return h.hexdigest()
 
 
-def find_trained(root: str | os.PathLike, identity: str, exclude: str | os.PathLike | None = None) -> Path | None:
-    """The folder below ``root`` of a finished training run with this ``identity`` and its checkpoint there, or
-    None; ``exclude`` (the run's own folder) is skipped. A record without an identity (older code) never matches."""
+def find_trained(root: str | os.PathLike, identity: str,
+                 exclude: str | os.PathLike | None = None) -> tuple[Path, dict] | None:
+    """``(folder, record)`` of a finished training run below ``root`` with this ``identity`` and its checkpoint
+    there, or None; ``exclude`` (the run's own folder) is skipped. A record without an identity (older code)
+    never matches."""
     root, skip = Path(root), Path(exclude).resolve() if exclude is not None else None
     if not root.is_dir():
         return None
@@ -59,20 +62,29 @@ def find_trained(root: str | os.PathLike, identity: str, exclude: str | os.PathL
             if folder.resolve() == skip or not all((folder / f).is_file() for f in TRAINED_FILES):
                 continue
             try:
-                found = json.loads(record.read_text()).get("identity")
+                found = json.loads(record.read_text())
             except (OSError, ValueError):
                 continue  # half-written by a run still going: not finished
-            if found == identity:
-                return folder
+            if found.get("identity") == identity:
+                return folder, found
     return None
 
 
-def adopt(src: str | os.PathLike, out_dir: str | os.PathLike) -> None:
+def adopt(src: str | os.PathLike, out_dir: str | os.PathLike, iterations: int) -> None:
     """Copy a finished run's :data:`TRAINED_FILES` from ``src`` into ``out_dir``, each file atomically and the
-    checkpoint last, so a kill leaves either no checkpoint (the take-over starts again) or the whole run."""
+    checkpoint last, so a kill leaves either no checkpoint (the take-over starts again) or the whole run.
+
+    Raises:
+        RuntimeError: the checkpoint is not at the ``iterations`` its record gives (the run was resumed for
+            longer since, and is training on): nothing is taken over.
+    """
     src, out_dir = Path(src), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in TRAINED_FILES:
         tmp = out_dir / f".{name}.adopting"
         shutil.copy2(src / name, tmp)
+        if name == "checkpoint.pt" and load_checkpoint(tmp)["iteration"] != iterations:
+            tmp.unlink()
+            raise RuntimeError(f"{src / name} is not at iteration {iterations} as its record says: a run still "
+                               "training there cannot be taken over")
         os.replace(tmp, out_dir / name)

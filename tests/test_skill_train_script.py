@@ -98,6 +98,13 @@ def test_a_model_trained_already_is_taken_over_not_trained_again(tmp_path):
     same = {k for k in first if k not in ("checkpoint", "curve_csv", "curve_png", "reused_from")}
     assert {k: taken[k] for k in same} == {k: first[k] for k in same}
     assert (tmp_path / "sweeps" / "b" / "curve.csv").read_text() == (tmp_path / "sweeps" / "a" / "curve.csv").read_text()
+    # a run resumed for longer since, still training: its checkpoint is past its record, nothing is taken over
+    from skill_model.reuse import adopt
+
+    record = json.loads((tmp_path / "sweeps" / "a" / "results.json").read_text())
+    with pytest.raises(RuntimeError, match="not at iteration 19"):
+        adopt(tmp_path / "sweeps" / "a", tmp_path / "late", record["iterations"] - 1)
+    assert not (tmp_path / "late" / "checkpoint.pt").exists()
     # anything that changes the model: trained anew, with another identity
     for name, extra in (("seed", "seed=1"), ("mask", "train_mask=q0_q1+q1_q2+q2_q3"), ("noise", "train.wrench_input_noise=1.0")):
         other = _run(tmp_path / "sweeps" / name, data, *args, extra, f"reuse_trained={tmp_path / 'sweeps'}")
