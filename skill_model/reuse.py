@@ -64,8 +64,8 @@ def find_trained(root: str | os.PathLike, identity: str,
             try:
                 found = json.loads(record.read_text())
             except (OSError, ValueError):
-                continue  # half-written by a run still going: not finished
-            if found.get("identity") == identity:
+                continue  # unreadable (records are written atomically): not a finished run's
+            if isinstance(found, dict) and found.get("identity") == identity:
                 return folder, found
     return None
 
