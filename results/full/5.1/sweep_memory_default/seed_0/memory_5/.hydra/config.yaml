@@ -5,6 +5,7 @@ seed: 0
 threads: 1
 device: cpu
 resume: true
+reuse_trained: /work/main/outputs/reproduce/full/5.1
 progress: false
 train:
   memory: 5
