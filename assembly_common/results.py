@@ -27,9 +27,10 @@ def is_evaluated(folder: str | Path) -> bool:
     """
     path = Path(folder) / "results.json"
     try:
-        return "success_rate" in json.loads(path.read_text())
+        results = json.loads(path.read_text())
     except (OSError, ValueError):
         return False
+    return isinstance(results, dict) and "success_rate" in results
 
 
 def write_csv(path: str | Path, header: Sequence[str], rows: Iterable[Sequence]) -> Path:
