@@ -106,6 +106,21 @@ def load_sweep(sweep_dir: Path, key: str, trained: bool = True) -> list[SweepJob
     return jobs
 
 
+def _shared_memory_loss(root: Path, family: str) -> dict[str, list[np.ndarray]]:
+    """``{N: [per held-out demo loss (D,) per training seed]}`` of the memory sweep's models on shared pivots
+    (``scripts/memory_loss.py``'s demo_losses.csv); empty when that job has not run."""
+    path = root / "5.1" / f"memory_loss_{family}" / "demo_losses.csv"
+    if not path.is_file():
+        return {}
+    by_model: dict[tuple[str, str], list[float]] = defaultdict(list)
+    for row in _read_csv(path):
+        by_model[row["memory"], row["seed"]].append(float(row["loss"]))
+    out: dict[str, list[np.ndarray]] = defaultdict(list)
+    for (memory, _), losses in sorted(by_model.items(), key=lambda kv: (int(kv[0][0]), int(kv[0][1]))):
+        out[memory].append(np.array(losses))
+    return dict(out)
+
+
 def _by_value(jobs: Sequence[SweepJob]) -> dict[str, list[SweepJob]]:
     out: dict[str, list[SweepJob]] = defaultdict(list)
     for j in jobs:
@@ -218,23 +233,32 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out += [f_loss, f_sim]
         elif name == "memory":
             f_loss = Finding(f"memory_loss:{family}", "5.1.4", figure,
-                             "Longer sequence memory N lowers the held-out loss; N = 500 lowest" + tag, jobs=job)
+                             "Longer sequence memory N lowers the held-out loss; N = 500 lowest" + tag,
+                             jobs=(*job, f"memory_loss_{family}"))
             f_sim = Finding(f"memory_sim:{family}", "5.1.4", figure, "A minimal memory is needed to succeed; N = 500 "
                             "performs best (12 s, 20 rollouts from the fixed start)" + tag, jobs=job)
-            if len(values) >= 2:
-                rho = spearman([float(v) for v in values], [loss[v] for v in values])
-                lowest = min(values, key=lambda v: loss[v])
-                f_loss.ours = ", ".join(f"N={v}: {loss[v]:.3f}" for v in values)
+            shared = _shared_memory_loss(root, family)
+            if len(values) >= 2 and shared:
+                losses = {v: bootstrap_rate(shared[v]) for v in values if v in shared}
+                rho = spearman([float(v) for v in losses], [r.value for r in losses.values()])
+                lowest = min(losses, key=lambda v: losses[v].value)
+                own_rho = spearman([float(v) for v in values], [loss[v] for v in values])
+                f_loss.ours = ", ".join(f"N={v}: {r.value:.3f} [{r.low:.3f}, {r.high:.3f}]" for v, r in losses.items())
                 f_loss.verdict = _verdict([rho <= -0.7, lowest == values[-1]])
-                f_loss.evidence = (f"Spearman(N, loss) = {rho:.2f}; lowest at N = {lowest}. Rule: ρ ≤ −0.7 and the "
-                                   "longest N lowest.")
+                f_loss.evidence = (
+                    f"On the pivots every N can predict (the longest N's history, {shared[values[-1]][0].size} "
+                    f"held-out demos; mean over demos and seeds, 95 % interval over both): Spearman(N, loss) = "
+                    f"{rho:.2f}, lowest at N = {lowest}. Each model's own curve, scored where its N allows "
+                    f"(other samples for every N), gives best losses {', '.join(f'N={v}: {loss[v]:.3f}' for v in values)}"
+                    f" (ρ = {own_rho:.2f}). Rule: on the shared pivots ρ ≤ −0.7 and the longest N lowest.")
+                f_loss.figures = [root / "5.1" / f"memory_loss_{family}" / "shared_loss.png"]
                 short, _ = _limits(all_jobs)
                 rates = {v: _rate(groups[v], short) for v in values}
                 best = max(values, key=lambda v: rates[v].value)
                 parts = {f"N = {values[0]} below the best (intervals apart)": rates[values[0]].high < rates[best].low,
                          f"N = {values[-1]} as good as the best": rates[values[-1]].overlaps(rates[best])}
                 _success_finding(f_sim, rates, parts, f"success within {short} on the reported mixed starts.")
-            f_loss.figures = f_sim.figures = png
+            f_loss.figures, f_sim.figures = [*png, *f_loss.figures], png
             out += [f_loss, f_sim]
         elif name == "features":
             f_loss = Finding(f"features_loss:{family}", "5.1.5", figure, "With f_h in the input the held-out loss is "

@@ -192,7 +192,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
 
     Order: datasets and their analyses, the section-5.1 sweeps (Hydra multiruns on ``launcher`` with ``n_jobs`` side by
     side, then one gather job each; after the k sweep, its models decoded by least squares) and the teachers on the
-    same starts, the section-5.2 studies and experiments, the section-5.3 controllers.
+    same starts, the memory sweeps' losses on shared samples, the section-5.2 studies and experiments, the section-5.3
+    controllers.
     """
     out = Path(out)
     jobs: list[Job] = []
@@ -261,6 +262,15 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             f"teachers.experience_from={dataset_path(out, family)}", f"threads={threads}",
             *eval_plain, *common,
             f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"), job_out, seeds=seeds))
+    if "memory" in size["sweeps"]:
+        # Fig. 5.5's loss with every N scored on the same held-out samples (a model's own curve leaves out the first
+        # N steps of each demo); after all the multiruns, which a cluster launcher runs side by side
+        for family in size["sweep_families"]:
+            job_out = out / "5.1" / f"memory_loss_{family}"
+            jobs.append(Job(f"memory_loss_{family}", "5.1", "Fig. 5.5", (
+                "scripts/memory_loss.py", f"sweep_dir={out / '5.1' / f'sweep_memory_{family}'}",
+                f"seeds={_hydra_value(list(seeds))}", f"memories={_hydra_value(list(size['sweeps']['memory']))}",
+                f"threads={threads}", f"hydra.run.dir={job_out}"), job_out))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""
     for name, figure in STUDIES.items():
         job_out = out / "5.2" / name

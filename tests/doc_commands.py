@@ -114,11 +114,13 @@ def cannot_run_reason(text: str) -> str | None:
 
 @dataclass(frozen=True)
 class Fixtures:
-    """Files the smoke runs refer to: a dataset, a trained run folder, a sweep folder, a scratch folder."""
+    """Files the smoke runs refer to: a dataset, a trained run folder, a sweep folder, a memory sweep's folder
+    (seed_<s>/memory_<N>, as scripts/reproduce.py lays it out), a scratch folder."""
 
     dataset: Path
     train_run: Path
     sweep: Path
+    memory_sweep: Path
     scratch: Path
 
 
@@ -135,6 +137,7 @@ HYDRA_SMOKE = {
     "eval_skill_controller.py": {"trials": "2", "batch": "2", "time_limit": "0.1", "record_worlds": "1",
                                  "progress": "false", "threads": "1"},
     "analyze_dataset.py": {},
+    "memory_loss.py": {"seeds": "[0]", "memories": "[1,5]", "threads": "1"},  # the memory-sweep fixture's models
     "fit_contact_params.py": {"fit.iterations": "2", "case.frames": "10"},
     # the pipeline on two quick jobs (tests/test_reproduce.py runs the whole smoke size)
     "reproduce.py": {"size": "smoke", "only": "[fig5_16_tracking,timing]", "progress": "false"},
@@ -165,6 +168,7 @@ def _substitute(token: str, fx: Fixtures, n: int) -> str:
         (r"outputs/train_skill/<time>", str(fx.train_run)),
         (r"multirun/sweep_[^/]+/(<time>|[\d_-]+)", str(fx.sweep)),
         (r"^dataset=.*$", f"dataset={ds}"),
+        (r"^sweep_dir=.*$", f"sweep_dir={fx.memory_sweep}"),
         (r"^(data/[\w.]+\.hdf5|demos\.h5|/shared/demos\.hdf5)$", ds),
         (r"^demos\.rrd$", str(fx.scratch / f"replay_{n}.rrd")),
         (r"\$s$", "2.0"),
@@ -259,7 +263,7 @@ def job_key(argv: list[str], fx: Fixtures) -> str:
 def build_jobs(tmp: Path, commands: list[Command]) -> tuple[list[dict], dict[str, int], Fixtures]:
     """Fixtures in ``tmp`` and the job list: the two producers first, then each distinct smoke run once."""
     fx = Fixtures(dataset=tmp / "toy.hdf5", train_run=tmp / "train_run", sweep=tmp / "sweep_fixture",
-                  scratch=tmp / "scratch")
+                  memory_sweep=tmp / "memory_sweep_fixture", scratch=tmp / "scratch")
     fx.scratch.mkdir(parents=True, exist_ok=True)
     write_dataset(fx.dataset)
     jobs = [
@@ -269,6 +273,11 @@ def build_jobs(tmp: Path, commands: list[Command]) -> tuple[list[dict], dict[str
         {"index": -2, "text": "fixture: sweep",
          "argv": ["eval_skill.py", "--config-name", "sweep/k_smoke", f"dataset={fx.dataset}", "hydra.launcher.n_jobs=1",
                   f"hydra.sweep.dir={fx.sweep}"]},
+        {"index": -3, "text": "fixture: memory sweep",
+         "argv": ["eval_skill.py", "--multirun", "--config-name", "sweep/memory", f"dataset={fx.dataset}",
+                  "train.memory=1,5", "seed=0", *[f"{k}={v}" for k, v in {**TRAIN_SMOKE, **EVAL_SMOKE}.items()],
+                  "hydra.launcher.n_jobs=1", f"hydra.sweep.dir={fx.memory_sweep}",
+                  "hydra.sweep.subdir=seed_${seed}/memory_${train.memory}"]},
     ]
     seen: dict[str, int] = {}
     for i, c in enumerate(commands):

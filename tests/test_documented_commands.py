@@ -4,7 +4,7 @@ The commands are collected from the documents themselves (tests/doc_commands.py)
 command is tested without touching this file; one that cannot run here must be listed in
 ``doc_commands.CANNOT_RUN`` with its reason (those are reported as skipped). All smoke runs happen in one
 subprocess, one after another, in process (torch, Warp and Hydra import once), ordered so that the runs
-that make a checkpoint and a sweep folder come first.
+that make a checkpoint and two sweep folders come first.
 """
 
 import json
@@ -26,7 +26,7 @@ def test_documented_commands_are_collected_and_classified():
     assert len(COMMANDS) >= 60, texts
     # the issue's reproducer, from the README and the script's docstring
     assert "python scripts/record_demos.py task=peg_in_hole operator=hasty" in texts
-    fx = dc.Fixtures(Path("/d.hdf5"), Path("/run"), Path("/sweep"), Path("/tmp"))
+    fx = dc.Fixtures(Path("/d.hdf5"), Path("/run"), Path("/sweep"), Path("/memory_sweep"), Path("/tmp"))
     runnable = 0
     for i, c in enumerate(COMMANDS):
         try:
@@ -54,7 +54,7 @@ def results(tmp_path_factory):
     assert results_path.exists(), proc.stderr[-4000:]
     done = {r["index"]: r for r in json.loads(results_path.read_text())}
     assert proc.returncode == 0, proc.stderr[-4000:]
-    for f in jobs[:2]:  # the producers: every later command needs them
+    for f in jobs[:3]:  # the producers: every later command needs them
         assert done[f["index"]]["ok"], done[f["index"]]["error"]
     return done, seen, fx
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from reproduction.findings import all_findings, check_modes, check_sweeps, teachers_rates
-from reproduction.plan import make_plan, training_session_drained
+from reproduction.plan import SeededMultirun, make_plan, training_session_drained
 from reproduction.stats import bootstrap_rate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,6 +75,30 @@ def test_k_sweep_verdict_follows_the_data(tmp_path, k1_succeeds):
     assert found["k_loss"].verdict == "holds", found["k_loss"]
     assert found["k_sim"].verdict == ("partly" if k1_succeeds else "holds"), found["k_sim"]
     assert found["memory_loss"].verdict == "not run" and found["fidelity"].verdict == "not run"
+
+
+@pytest.mark.parametrize("shared_falls, verdict", [(True, "holds"), (False, "does not"), (None, "not run")])
+def test_memory_loss_verdict_reads_the_shared_pivots_not_the_own_curves(tmp_path, shared_falls, verdict):
+    """Fig. 5.5: each model's own curve is scored where its N allows, so its best loss (here rising with N) is not
+    the verdict's evidence; the losses of scripts/memory_loss.py on pivots shared by every N are."""
+    rng = np.random.default_rng(2)
+    memories = (1, 5, 25)
+    sweep = tmp_path / "5.1" / "sweep_memory_default"
+    for i, n in enumerate(memories):
+        _fake_job(sweep, i, {"train.memory": n, "seed": 0}, -1.0 + 0.2 * i, rng.random(300) < 0.5)
+    if shared_falls is not None:
+        job = tmp_path / "5.1" / "memory_loss_default"
+        job.mkdir(parents=True)
+        mean = {n: (-0.3 * i if shared_falls else 0.3 * i) for i, n in enumerate(memories)}
+        rows = [f"0,{n},{d},{mean[n] + 0.01 * d}" for n in memories for d in range(20)]
+        (job / "demo_losses.csv").write_text("seed,memory,demo,loss\n" + "\n".join(rows) + "\n")
+    found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
+    f = found["memory_loss"]
+    assert f.verdict == verdict, f
+    assert f.jobs == ("sweep_memory_default", "memory_loss_default")
+    if shared_falls:
+        assert "N=25: -0.505" in f.ours and "20 held-out demos" in f.evidence
+        assert "N=1: -1.000, N=5: -0.800, N=25: -0.600 (ρ = 1.00)" in f.evidence  # the own curves, reported beside
 
 
 @pytest.mark.parametrize("k4_least_squares, verdict", [(0.0, "holds"), (0.6, "partly")])
@@ -193,6 +217,12 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
             sweep.job_dir(seed, f"memory_{memory}").mkdir(parents=True)
             (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text('{"success_rate": 0.5}')
     assert sweep.done  # a relaunch skips it
+    # Fig. 5.5's loss on shared pivots reads every model of the sweep's seeds and memories, after all multiruns
+    shared = next(j for j in jobs if j.name == "memory_loss_default")
+    assert f"sweep_dir={sweep.out}" in shared.argv and "seeds=[0,2,3]" in shared.argv
+    assert "memories=[1,5,10,25,50,100]" in shared.argv
+    seeded = [i for i, j in enumerate(jobs) if isinstance(j, SeededMultirun)]
+    assert seeded == list(range(seeded[0], seeded[-1] + 1)) and names.index("memory_loss_default") > seeded[-1]
     (sweep.out / "sweep.csv").unlink()  # every model there, the gather lost: only the gather runs again
     assert not sweep.done and [c[1] for c in sweep.commands(12.0)] == ["scripts/plot_sweep.py"]
 

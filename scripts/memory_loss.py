@@ -1,0 +1,111 @@
+"""Fig. 5.5's held-out loss with every memory N scored on the same samples (section 5.1.4).
+
+    python scripts/memory_loss.py sweep_dir=outputs/sweep_memory seeds=[0,2,3] memories=[1,5,10,25,50,100]
+
+Each model's training curve is scored on held-out samples its own memory allows, so they differ with N
+(skill_model/shared_samples.py); this scores every model of the sweep on the pivots the longest N allows, in
+the held-out demonstrations the models were trained against. Writes into the Hydra run folder:
+shared_loss.csv (per model: the loss on the shared pivots, mean over held-out demos, beside its curve's best
+and final loss), demo_losses.csv (per model and demo, for intervals over demos), shared_loss.png and
+results.json.
+"""
+
+import json
+from pathlib import Path
+
+import hydra
+import numpy as np
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import to_absolute_path
+from omegaconf import DictConfig, OmegaConf
+
+from assembly_common.plotting import pyplot, save_figure
+from assembly_common.results import write_csv, write_json
+from skill_model.checkpoint import load_checkpoint, model_from_payload
+from skill_model.jobs import select_demos
+from skill_model.shared_samples import demo_means, pivot_losses, shared_pivots
+from warp_assembly.demos.dataset import load_demos
+
+
+def _held_out_source(model_dir: Path) -> tuple[str, str, str]:
+    """``(dataset path, training and held-out filter keys)`` of a sweep model, from its Hydra config."""
+    path = model_dir / ".hydra" / "config.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is missing: {model_dir} is not a job folder of a Hydra sweep")
+    cfg = OmegaConf.load(path)
+    return str(cfg.dataset), str(cfg.train_mask), str(cfg.valid_mask)
+
+
+def _plot(memories: list[int], shared: dict, own: dict, path: Path) -> Path:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for seed, losses in shared.items():
+        ax.plot(memories, [losses[n] for n in memories], "o", color="C0", alpha=0.45, ms=4)
+    ax.plot(memories, [np.mean([s[n] for s in shared.values()]) for n in memories], "-o", color="C0",
+            label="shared pivots (mean over seeds; dots: seeds)")
+    ax.plot(memories, [np.mean([s[n] for s in own.values()]) for n in memories], "--s", color="C1",
+            label="each model's own curve, best (mean over seeds)")
+    ax.set(xscale="log", xlabel="memory N (network steps)", ylabel="held-out loss (NLL)",
+           title="Fig. 5.5: held-out loss, the same samples for every N")
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+@hydra.main(config_path="../configs", config_name="memory_loss", version_base=None)
+def main(cfg: DictConfig) -> None:
+    torch.set_num_threads(int(cfg.threads))
+    out = Path(HydraConfig.get().runtime.output_dir)
+    sweep = Path(to_absolute_path(str(cfg.sweep_dir)))
+    seeds, memories = [int(s) for s in cfg.seeds], sorted(int(n) for n in cfg.memories)
+    if not seeds or not memories:
+        raise ValueError(f"seeds and memories must be non-empty lists; got seeds={seeds}, memories={memories}")
+    dirs = {(s, n): sweep / f"seed_{s}" / f"memory_{n}" for s in seeds for n in memories}
+    missing = [str(d / "checkpoint.pt") for d in dirs.values() if not (d / "checkpoint.pt").is_file()]
+    if missing:
+        raise FileNotFoundError(f"{len(missing)} models of the sweep are not trained, e.g. {missing[:3]}")
+    sources = {_held_out_source(d) for d in dirs.values()}
+    if len(sources) != 1:
+        raise ValueError(f"the models were trained against different held-out demos {sorted(sources)}; "
+                         "their losses do not compare")
+    dataset, train_mask, valid_mask = sources.pop()
+    _, valid = select_demos(load_demos(Path(to_absolute_path(dataset))), train_mask, valid_mask)
+    payloads = {key: load_checkpoint(d / "checkpoint.pt") for key, d in dirs.items()}
+    for (s, n), p in payloads.items():
+        recorded = (p.get("train_config") or {}).get("memory")
+        if recorded != n:
+            raise ValueError(f"{dirs[s, n]}: its checkpoint was trained with memory N = {recorded}, not {n}")
+    strides = {p["model_config"]["stride"] for p in payloads.values()}
+    if len(strides) != 1:
+        raise ValueError(f"the models run at different strides {sorted(strides)}; pivots cannot be shared")
+    stride = strides.pop()
+    step = int(cfg.step)
+    lengths = np.array([len(d.x) for d in valid])
+    pivots, demo = shared_pivots(lengths, memories[-1], stride, step)
+    if pivots.size == 0:
+        raise ValueError(f"no held-out demonstration is longer than N = {memories[-1]} network steps "
+                         f"({(memories[-1] + 1) * stride} recorded steps)")
+    used = np.unique(demo)
+    rows, demo_rows, shared, own = [], [], {s: {} for s in seeds}, {s: {} for s in seeds}
+    for (s, n), payload in payloads.items():
+        model = model_from_payload(payload, cfg.device)
+        per_demo = demo_means(pivot_losses(model, n, valid, pivots), demo, len(valid))[used]
+        shared[s][n] = float(per_demo.mean())  # demos weighted alike, as the training sampler draws them
+        curve = payload.get("curve") or []
+        own[s][n] = min((r["eval_loss"] for r in curve), default=float("nan"))
+        rows.append([s, n, shared[s][n], own[s][n], curve[-1]["eval_loss"] if curve else float("nan")])
+        demo_rows += [[s, n, int(d), float(v)] for d, v in zip(used, per_demo)]
+        print(f"seed {s} N={n}: shared {shared[s][n]:.3f}, own best {own[s][n]:.3f}", flush=True)
+    write_csv(out / "shared_loss.csv", ["seed", "memory", "loss", "own_best_loss", "own_final_loss"], rows)
+    write_csv(out / "demo_losses.csv", ["seed", "memory", "demo", "loss"], demo_rows)
+    _plot(memories, shared, own, out / "shared_loss.png")
+    results = {"sweep": str(sweep), "seeds": seeds, "memories": memories, "stride": stride, "step": step,
+               "pivots": int(pivots.size), "demos_used": int(used.size), "held_out_demos": len(valid),
+               "loss": {str(n): float(np.mean([shared[s][n] for s in seeds])) for n in memories},
+               "own_best_loss": {str(n): float(np.mean([own[s][n] for s in seeds])) for n in memories}}
+    write_json(out / "results.json", results)
+    print(json.dumps({k: results[k] for k in ("pivots", "demos_used", "loss")}))
+
+
+if __name__ == "__main__":
+    main()
