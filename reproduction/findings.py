@@ -112,11 +112,12 @@ def _shared_memory_loss(root: Path, family: str) -> dict[str, list[np.ndarray]]:
     path = root / "5.1" / f"memory_loss_{family}" / "demo_losses.csv"
     if not path.is_file():
         return {}
+    rows = sorted(_read_csv(path), key=lambda r: (int(r["memory"]), int(r["seed"]), int(r["demo"])))
     by_model: dict[tuple[str, str], list[float]] = defaultdict(list)
-    for row in _read_csv(path):
+    for row in rows:
         by_model[row["memory"], row["seed"]].append(float(row["loss"]))
     out: dict[str, list[np.ndarray]] = defaultdict(list)
-    for (memory, _), losses in sorted(by_model.items(), key=lambda kv: (int(kv[0][0]), int(kv[0][1]))):
+    for (memory, _), losses in by_model.items():  # seeds and demos in the same order for every N: paired
         out[memory].append(np.array(losses))
     return dict(out)
 
@@ -239,18 +240,25 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                             "performs best (12 s, 20 rollouts from the fixed start)" + tag, jobs=job)
             shared = _shared_memory_loss(root, family)
             if len(values) >= 2 and shared:
-                losses = {v: bootstrap_rate(shared[v]) for v in values if v in shared}
-                rho = spearman([float(v) for v in losses], [r.value for r in losses.values()])
-                lowest = min(losses, key=lambda v: losses[v].value)
+                scored = [v for v in values if v in shared]
+                mean = {v: float(np.mean([d.mean() for d in shared[v]])) for v in scored}
+                # against the shortest N on the same demos and seeds: the demos differ far more from each other
+                # than the models do on one demo, so only a paired interval can separate them
+                gain = {v: bootstrap_rate([a - b for a, b in zip(shared[v], shared[scored[0]])]) for v in scored[1:]}
+                rho = spearman([float(v) for v in scored], [mean[v] for v in scored])
+                lowest = min(scored, key=lambda v: mean[v])
                 own_rho = spearman([float(v) for v in values], [loss[v] for v in values])
-                f_loss.ours = ", ".join(f"N={v}: {r.value:.3f} [{r.low:.3f}, {r.high:.3f}]" for v, r in losses.items())
-                f_loss.verdict = _verdict([rho <= -0.7, lowest == values[-1]])
+                longest = gain.get(values[-1])
+                f_loss.ours = ", ".join(f"N={v}: {mean[v]:.3f}" + (f" ({gain[v].value:+.3f} [{gain[v].low:+.3f}, "
+                                        f"{gain[v].high:+.3f}] to N={scored[0]})" if v in gain else "") for v in scored)
+                f_loss.verdict = _verdict([rho <= -0.7, lowest == values[-1] and longest is not None and longest.high < 0])
                 f_loss.evidence = (
-                    f"On the pivots every N can predict (the longest N's history, {shared[values[-1]][0].size} "
-                    f"held-out demos; mean over demos and seeds, 95 % interval over both): Spearman(N, loss) = "
-                    f"{rho:.2f}, lowest at N = {lowest}. Each model's own curve, scored where its N allows "
-                    f"(other samples for every N), gives best losses {', '.join(f'N={v}: {loss[v]:.3f}' for v in values)}"
-                    f" (ρ = {own_rho:.2f}). Rule: on the shared pivots ρ ≤ −0.7 and the longest N lowest.")
+                    f"On the steps every N can predict (the longest N's history, {shared[scored[0]][0].size} held-out "
+                    f"demos; mean over demos and seeds, the difference to N = {scored[0]} with a 95 % interval over "
+                    f"both, paired): Spearman(N, loss) = {rho:.2f}, lowest at N = {lowest}. Each model's own curve, "
+                    f"scored where its N allows (other samples for every N), gives best losses "
+                    f"{', '.join(f'N={v}: {loss[v]:.3f}' for v in values)} (ρ = {own_rho:.2f}). Rule: on the shared "
+                    "steps ρ ≤ −0.7, and the longest N lowest with its interval to the shortest below 0.")
                 f_loss.figures = [root / "5.1" / f"memory_loss_{family}" / "shared_loss.png"]
                 short, _ = _limits(all_jobs)
                 rates = {v: _rate(groups[v], short) for v in values}

@@ -97,7 +97,7 @@ def test_memory_loss_verdict_reads_the_shared_pivots_not_the_own_curves(tmp_path
     assert f.verdict == verdict, f
     assert f.jobs == ("sweep_memory_default", "memory_loss_default")
     if shared_falls:
-        assert "N=25: -0.505" in f.ours and "20 held-out demos" in f.evidence
+        assert "N=25: -0.505 (-0.600 [-0.600, -0.600] to N=1)" in f.ours and "20 held-out demos" in f.evidence
         assert "N=1: -1.000, N=5: -0.800, N=25: -0.600 (ρ = 1.00)" in f.evidence  # the own curves, reported beside
 
 
