@@ -3,8 +3,8 @@
 sweep_dir: ???         # a memory sweep's folder: seed_<s>/memory_<N>/checkpoint.pt (eval_skill.py --config-name sweep/memory)
 seeds: ???             # the training seeds to compare, e.g. [0, 2, 3]
 memories: ???          # the memories N to compare, e.g. [1, 5, 10, 25, 50, 100]; the longest sets the shared pivots
-step: 1                # recorded steps between pivots: 1 scores every step, as the training sampler draws any step;
-                       # the loss depends on the step's phase within the stride (the demos have a 10-step rhythm)
+step: 1                # recorded steps between pivots: 1 scores every step, as the training sampler draws any step
+                       # (the loss depends on a step's phase within the stride: a coarser step picks phases)
 threads: 1             # torch intra-op threads
 device: cpu            # "cuda:0" where there is one
 
