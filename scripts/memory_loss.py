@@ -57,9 +57,10 @@ def main(cfg: DictConfig) -> None:
     torch.set_num_threads(int(cfg.threads))
     out = Path(HydraConfig.get().runtime.output_dir)
     sweep = Path(to_absolute_path(str(cfg.sweep_dir)))
+    if not (OmegaConf.is_list(cfg.seeds) and OmegaConf.is_list(cfg.memories) and cfg.seeds and cfg.memories):
+        raise ValueError(f"seeds and memories must be non-empty lists, e.g. seeds=[0,2,3] memories=[1,5,10]; got "
+                         f"seeds={cfg.seeds}, memories={cfg.memories}")
     seeds, memories = [int(s) for s in cfg.seeds], sorted(int(n) for n in cfg.memories)
-    if not seeds or not memories:
-        raise ValueError(f"seeds and memories must be non-empty lists; got seeds={seeds}, memories={memories}")
     dirs = {(s, n): sweep / f"seed_{s}" / f"memory_{n}" for s in seeds for n in memories}
     missing = [str(d / "checkpoint.pt") for d in dirs.values() if not (d / "checkpoint.pt").is_file()]
     if missing:
