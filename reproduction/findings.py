@@ -122,6 +122,21 @@ def _shared_memory_loss(root: Path, family: str) -> dict[str, list[np.ndarray]]:
     return dict(out)
 
 
+def _carried_memory_evidence(root: Path, family: str, f: Finding) -> list[Path]:
+    """Add to ``f``'s evidence the memory models' loss with the state carried from each held-out demo's start, as
+    in closed loop (``scripts/memory_loss.py``); returns its figure, or nothing when that job has not run."""
+    job = root / "5.1" / f"memory_loss_{family}"
+    results = json.loads((job / "results.json").read_text()) if (job / "results.json").is_file() else {}
+    carried = results.get("carried_loss")
+    if not carried:
+        return []
+    f.evidence += (f" Scored with the encoder state carried from each held-out demo's start, as the skill runs in "
+                   f"closed loop, the loss over the demos' first {results['closed_loop_s']:g} s is "
+                   + ", ".join(f"N={n}: {v:.3f}" for n, v in carried.items())
+                   + " (on the windows each N was trained on it falls with N: memory_loss).")
+    return [p for p in (job / "carried_loss.png",) if p.is_file()]
+
+
 def _by_value(jobs: Sequence[SweepJob]) -> dict[str, list[SweepJob]]:
     out: dict[str, list[SweepJob]] = defaultdict(list)
     for j in jobs:
@@ -260,13 +275,16 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                     f"{', '.join(f'N={v}: {loss[v]:.3f}' for v in values)} (ρ = {own_rho:.2f}). Rule: on the shared "
                     "steps ρ ≤ −0.7, and the longest N lowest with its interval to the shortest below 0.")
                 f_loss.figures = [root / "5.1" / f"memory_loss_{family}" / "shared_loss.png"]
+            carried_png = []
+            if len(values) >= 2:
                 short, _ = _limits(all_jobs)
                 rates = {v: _rate(groups[v], short) for v in values}
                 best = max(values, key=lambda v: rates[v].value)
                 parts = {f"N = {values[0]} below the best (intervals apart)": rates[values[0]].high < rates[best].low,
                          f"N = {values[-1]} as good as the best": rates[values[-1]].overlaps(rates[best])}
                 _success_finding(f_sim, rates, parts, f"success within {short} on the reported mixed starts.")
-            f_loss.figures, f_sim.figures = [*png, *f_loss.figures], png
+                carried_png = _carried_memory_evidence(root, family, f_sim)  # context, not part of the verdict
+            f_loss.figures, f_sim.figures = [*png, *f_loss.figures], [*png, *carried_png]
             out += [f_loss, f_sim]
         elif name == "features":
             f_loss = Finding(f"features_loss:{family}", "5.1.5", figure, "With f_h in the input the held-out loss is "

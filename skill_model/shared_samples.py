@@ -6,7 +6,12 @@ where ``t ≥ N·s``. The held-out samples of its training curve are therefore d
 the data for every N: they leave out the first ``N·s`` steps of each demonstration and every demonstration
 shorter than ``(N + 1)·s`` — at stride 10 and N = 100, the first 10 s of each demo. Their losses measure
 the memory and the samples at once. Here every model is scored on the same pivots: the steps of every held-out
-demonstration at which the longest memory compared can predict.
+demonstration at which the longest memory compared can predict (:func:`pivot_losses`).
+
+In closed loop the skill does not see windows: its encoder state runs on from the start of the rollout
+(:class:`skill_model.policy.SkillPolicy`), so after ``t`` it has seen ``t / s`` steps — fewer than its training
+windows while ``t < N·s``, more afterwards. :func:`carried_losses` scores a model that way on the held-out
+demonstrations, with the state carried from each demonstration's first step.
 """
 
 from __future__ import annotations
@@ -59,9 +64,7 @@ def pivot_losses(model: SkillModel, memory: int, demos: Sequence[DemoLike], pivo
                         or (pivots + stride >= first[demo_of] + lengths[demo_of]).any()):
         raise ValueError(f"every pivot needs {memory}·{stride} rows of history and a label {stride} rows later "
                          "inside its own demonstration (skill_model.shared_samples.shared_pivots)")
-    standard_in, standard_out = model.standardisers()
-    inputs = standard_in.apply(rows)[:, feature_columns(model.config.features)].astype(np.float32)
-    labels = standard_out.apply(rows[:, -WRENCH_DIM:]).astype(np.float32)
+    inputs, labels = _standardised(model, rows)
     offsets = np.arange(-memory, 1, dtype=np.int64) * stride
     device = model.in_mean.device
     was_training = model.training
@@ -70,15 +73,59 @@ def pivot_losses(model: SkillModel, memory: int, demos: Sequence[DemoLike], pivo
     for i in range(0, pivots.shape[0], chunk):
         p = pivots[i : i + chunk]
         seq = torch.from_numpy(inputs[p[:, None] + offsets]).to(device)
-        y = torch.from_numpy(labels[p + stride]).to(device)
         params, _ = model(seq)
-        if model.config.head == "mdn":
-            loss = -mixture_log_prob(params, y)
-        else:
-            loss = (mixture_mean(params) - y).square().sum(-1)
-        out[i : i + chunk] = loss.double().cpu().numpy()
+        out[i : i + chunk] = _loss(model, params, torch.from_numpy(labels[p + stride]).to(device))
     model.train(was_training)
     return out
+
+
+@torch.no_grad()
+def carried_losses(model: SkillModel, demos: Sequence[DemoLike], chunk: int = 256) -> np.ndarray:
+    """The held-out loss at every step ``t`` of ``demos`` with the encoder state carried from the demo's start,
+    as in closed loop: ``(ΣT,)``, rows of the demos concatenated, NaN where no label follows (``t + s ≥ T``).
+
+    The state at ``t`` is the one after the steps ``t mod s, t mod s + s, …, t`` from a zero state — the skill's
+    ticks, had it started at the demo's first step with that phase. The loss is :func:`pivot_losses`' kind.
+    """
+    stride = model.config.stride
+    rows, lengths = stack_demos(demos)
+    inputs, labels = _standardised(model, rows)
+    first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    # one sequence per demo and phase: its rows, and each row's label one network step later (-1: none)
+    sequences = [np.arange(f + phase, f + n, stride) for f, n in zip(first, lengths) for phase in range(min(stride, n))]
+    device = model.in_mean.device
+    was_training = model.training
+    model.eval()
+    out = np.full(rows.shape[0], np.nan)
+    for i in range(0, len(sequences), chunk):
+        group = sequences[i : i + chunk]
+        width = max(len(g) for g in group)
+        index = np.stack([np.pad(g, (0, width - len(g)), constant_values=-1) for g in group])  # (G, L), -1 padded
+        label_row = np.full_like(index, -1)
+        label_row[:, :-1] = index[:, 1:]  # the next tick's row holds the label (-1 past a sequence's end)
+        seq = torch.from_numpy(inputs[np.maximum(index, 0)]).to(device)
+        y = torch.from_numpy(labels[np.maximum(label_row, 0)]).to(device)
+        state = None
+        for step in range(width - 1):
+            params, state = model(seq[:, step : step + 1], state)
+            has = label_row[:, step] >= 0
+            out[index[has, step]] = _loss(model, params, y[:, step])[has]
+    model.train(was_training)
+    return out
+
+
+def _standardised(model: SkillModel, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The model's standardised inputs ``(ΣT, F)`` and labels ``(ΣT, 6)`` of ``rows (ΣT, 19)``, float32, computed as
+    in training (numpy, float64 first)."""
+    standard_in, standard_out = model.standardisers()
+    inputs = standard_in.apply(rows)[:, feature_columns(model.config.features)].astype(np.float32)
+    return inputs, standard_out.apply(rows[:, -WRENCH_DIM:]).astype(np.float32)
+
+
+def _loss(model: SkillModel, params, y: torch.Tensor) -> np.ndarray:
+    """Per-sample loss ``(B,)``: the NLL (eq. 3.19) for an MDN head, the summed squared error for the MSE head."""
+    loss = -mixture_log_prob(params, y) if model.config.head == "mdn" else (mixture_mean(params) - y).square().sum(-1)
+    return loss.double().cpu().numpy()
 
 
 def demo_means(values: np.ndarray, demo: np.ndarray, n_demos: int) -> np.ndarray:

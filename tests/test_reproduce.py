@@ -92,10 +92,16 @@ def test_memory_loss_verdict_reads_the_shared_pivots_not_the_own_curves(tmp_path
         mean = {n: (-0.3 * i if shared_falls else 0.3 * i) for i, n in enumerate(memories)}
         rows = [f"0,{n},{d},{mean[n] + 0.01 * d}" for n in memories for d in range(20)]
         (job / "demo_losses.csv").write_text("seed,memory,demo,loss\n" + "\n".join(rows) + "\n")
+        (job / "results.json").write_text(json.dumps({"closed_loop_s": 12.0, "carried_loss": {"1": 2.5, "5": 0.1,
+                                                                                               "25": -0.2}}))
     found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
     f = found["memory_loss"]
     assert f.verdict == verdict, f
     assert f.jobs == ("sweep_memory_default", "memory_loss_default")
+    # the success finding does not wait for it, and cites the closed-loop view when it is there
+    sim = found["memory_sim"]
+    assert sim.verdict != "not run" and sim.jobs == ("sweep_memory_default",)
+    assert ("first 12 s is N=1: 2.500, N=5: 0.100, N=25: -0.200" in sim.evidence) == (shared_falls is not None)
     if shared_falls:
         assert "N=25: -0.505 (-0.600 [-0.600, -0.600] to N=1)" in f.ours and "20 held-out demos" in f.evidence
         assert "N=1: -1.000, N=5: -0.800, N=25: -0.600 (ρ = 1.00)" in f.evidence  # the own curves, reported beside

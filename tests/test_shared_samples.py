@@ -7,7 +7,7 @@ import torch
 from skill_model.features import feature_columns
 from skill_model.model import ModelConfig
 from skill_model.sampler import SubsequenceSampler
-from skill_model.shared_samples import demo_means, pivot_losses, shared_pivots
+from skill_model.shared_samples import carried_losses, demo_means, pivot_losses, shared_pivots
 from skill_model.synthetic import synthetic_demos
 from skill_model.training import build_model, held_out_loss
 
@@ -57,3 +57,21 @@ def test_pivot_losses_refuse_a_pivot_without_its_history():
 def test_demo_means_weight_each_demo_alike():
     values, demo = np.array([1.0, 1.0, 1.0, 4.0]), np.array([0, 0, 0, 2])
     np.testing.assert_array_equal(demo_means(values, demo, 3), [1.0, np.nan, 4.0])  # demo 1 has no pivots
+
+
+@pytest.mark.parametrize("cell, stride", [("lstm", 3), ("gru", 1), ("mlp", 2)])
+def test_carried_state_is_the_window_back_to_the_demos_start(cell, stride):
+    """With the state carried from a demo's start, the loss at t is the loss of the window reaching back to the
+    first step of t's phase: memory (t - t mod s) / s."""
+    demos = synthetic_demos(3, 2, 20, 35)
+    model = build_model(ModelConfig(cell=cell, units=8, k=2, stride=stride), demos, seed=1).eval()
+    carried = carried_losses(model, demos, chunk=4)
+    lengths = np.array([len(d.x) for d in demos])
+    first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    for d, (f, n) in enumerate(zip(first, lengths)):
+        t = np.arange(n)
+        assert np.isnan(carried[f + t[t + stride >= n]]).all()  # no label after the end
+        for step in t[t + stride < n]:
+            memory = 0 if cell == "mlp" else (step - step % stride) // stride
+            window = pivot_losses(model, memory, demos, np.array([f + step]))[0]
+            np.testing.assert_allclose(carried[f + step], window, rtol=1e-4, atol=1e-5)
