@@ -507,3 +507,25 @@ def test_sweeps_run_side_by_side_when_asked_and_keep_their_order(tmp_path):
     assert wall < 1.5 * 5 - 1.5, wall  # the four sweeps overlapped (one after another: >= 7.5 s)
     with pytest.raises(ValueError, match="at least 1"):
         run_jobs([first], tmp_path / "logs", limit_s=1.0, progress=False, parallel_sweeps=0)
+
+
+def test_code_version_is_dirty_for_code_but_not_for_the_results_archive(tmp_path):
+    from reproduction.version import code_version
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path, check=True,
+                       capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "job.json").write_text("{}")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("add", ".")
+    git("commit", "-qm", "init")
+    clean = code_version(tmp_path)
+    assert clean and not clean.endswith("+dirty") and clean != "unknown"
+    (tmp_path / "results" / "job.json").write_text('{"more": 1}')  # the archive growing while a size runs
+    (tmp_path / "results" / "new.json").write_text("{}")
+    assert code_version(tmp_path) == clean
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert code_version(tmp_path) == clean + "+dirty"
