@@ -11,5 +11,7 @@ memories:
 - 50
 - 100
 step: 1
+closed_loop_s: 12.0
+plot_s: 20.0
 threads: 1
 device: cpu
