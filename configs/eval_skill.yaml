@@ -28,6 +28,9 @@ eval:
   time_limits: [12.0, 20.0]   # s; success rate and median time are quoted for the longest
   mode: sample         # sample | mean | low_noise (section 3.3.5)
   hold: null           # frames between skill predictions; null: the checkpoint's stride (100 Hz data)
+  window: null         # null: the encoder state runs on from the rollout's start (the thesis, section 3.3.2); W: each
+                       # prediction re-encodes the last W predictions' rows from a zero state; trained: W = N + 1, the
+                       # checkpoint's training windows (skill_model/window_policy.py)
   strength: 2.0        # output scale; the network sees f_h_prev / strength. Toy brick: 2.0 beat 1.0-1.8 and 2.3-2.6
                        # (chosen on seed-1 starts, docs/skill_studies.md); higher slows the 12 s rate
   noise_scale: 0.5

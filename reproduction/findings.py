@@ -285,7 +285,7 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                 _success_finding(f_sim, rates, parts, f"success within {short} on the reported mixed starts.")
                 carried_png = _carried_memory_evidence(root, family, f_sim)  # context, not part of the verdict
             f_loss.figures, f_sim.figures = [*png, *f_loss.figures], [*png, *carried_png]
-            out += [f_loss, f_sim]
+            out += [f_loss, f_sim, check_windows(root, family, groups)]
         elif name == "features":
             f_loss = Finding(f"features_loss:{family}", "5.1.5", figure, "With f_h in the input the held-out loss is "
                              "far lower; x, ẋ and x+ẋ are alike" + tag, jobs=job)
@@ -394,6 +394,34 @@ def check_decoding(root: Path, family: str) -> Finding:
     f.figures = [plot_sweep_summary(f"section 3.3.5: sampled vs least-squares decoding ({family} operators)", "k",
                                     values, {}, {f"{name}, {long}": r for name, r in rates.items()},
                                     root / "5.1" / f"decoding_{family}" / "summary.png")]
+    return f
+
+
+def check_windows(root: Path, family: str, carried: dict[str, list[SweepJob]]) -> Finding:
+    """Fig. 5.5's success once more with every model of the memory sweep run on its training windows (the
+    ``windows_<family>`` job) instead of with its state carried from the start (the sweep's own evaluation,
+    ``carried``), on the same starts."""
+    f = Finding(f"memory_window:{family}", "5.1.4", "Fig. 5.5", "A minimal memory is needed to succeed — also when "
+                "each prediction sees exactly the window the skill was trained on instead of its state carried from "
+                f"the start of execution (ours; {family} operators)", jobs=(f"sweep_memory_{family}", f"windows_{family}"))
+    d = root / "5.1" / f"windows_{family}"
+    windowed = _by_value(load_sweep(d, "memory", trained=False)) if d.is_dir() else {}
+    values = _order([v for v in carried if v in windowed], "train.memory")
+    if len(values) < 2:
+        return f
+    short, _ = _limits([j for v in values for j in carried[v]])
+    rates = {"state carried": {v: _rate(carried[v], short) for v in values},
+             "training window": {v: _rate(windowed[v], short) for v in values}}
+    window = rates["training window"]
+    best = max(values, key=lambda v: window[v].value)
+    parts = {f"N = {values[0]} on its window below the best on theirs (intervals apart)":
+             window[values[0]].high < window[best].low}
+    _success_finding(f, window, parts, f"success within {short} on the reported mixed starts, the same starts both "
+                     "ways.")
+    f.ours = "; ".join(f"N={v}: carried {rates['state carried'][v]}, window {window[v]}" for v in values)
+    f.figures = [plot_sweep_summary(f"Fig. 5.5: state carried vs training windows ({family} operators)", "memory",
+                                    values, {}, {f"{name}, {short}": r for name, r in rates.items()},
+                                    d / "summary.png")]
     return f
 
 

@@ -191,9 +191,9 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
     """All jobs of ``size`` (one entry of ``configs/reproduce.yaml``'s ``sizes``) writing below ``out``.
 
     Order: datasets and their analyses, the section-5.1 sweeps (Hydra multiruns on ``launcher`` with ``n_jobs`` side by
-    side, then one gather job each; after the k sweep, its models decoded by least squares) and the teachers on the
-    same starts, the memory sweeps' losses on shared samples, the section-5.2 studies and experiments, the section-5.3
-    controllers.
+    side, then one gather job each; after the k sweep, its models decoded by least squares; after the memory sweep, its
+    models run on their training windows) and the teachers on the same starts, the memory sweeps' losses on shared
+    samples, the section-5.2 studies and experiments, the section-5.3 controllers.
     """
     out = Path(out)
     jobs: list[Job] = []
@@ -250,6 +250,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                 f"reuse_trained={out / '5.1'}", f"hydra.sweep.dir={sweep_dir}",
                 "hydra.sweep.subdir=seed_${seed}/" + f"{name}_{value}"), sweep_dir, marker="sweep.csv",
                 seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values)))
+            if name == "memory":
+                jobs.append(_windows_job(out, family, sweep_dir, values, seeds, eval_plain, threads, launch))
             if name == "k":
                 jobs.append(_decoding_job(out, family, sweep_dir, values, seeds, evaluation, threads, launch))
                 if 4 in [int(k) for k in values]:
@@ -300,6 +302,19 @@ def _decoding_job(out: Path, family: str, sweep_dir: Path, ks: Sequence, seeds: 
         f"+k={_sweep_values(ks)}", f"threads={threads}", *evaluation, "eval.mode=mean", "progress=false", *launch,
         f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}/k_${k}"), job_out,
         seeds=seeds, leaves=tuple(f"k_{k}" for k in ks))
+
+
+def _windows_job(out: Path, family: str, sweep_dir: Path, memories: Sequence, seeds: tuple[int, ...],
+                 evaluation: list[str], threads: int, launch: list[str]) -> SeededMultirun:
+    """Fig. 5.5 once more: the memory sweep's models run on the windows they were trained on
+    (``eval.window=trained``, :mod:`skill_model.window_policy`) instead of with their state carried from the
+    rollout's start, on the same reported starts (the same seeds), one job per model, no training."""
+    job_out = out / "5.1" / f"windows_{family}"
+    return SeededMultirun(f"windows_{family}", "5.1", "Fig. 5.5", (
+        "scripts/eval_skill.py", "--multirun", f"checkpoint={sweep_dir}/seed_${{seed}}/memory_${{memory}}/checkpoint.pt",
+        f"+memory={_sweep_values(memories)}", f"threads={threads}", *evaluation, "eval.window=trained", "progress=false",
+        *launch, f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}/memory_${memory}"), job_out,
+        seeds=seeds, leaves=tuple(f"memory_{n}" for n in memories))
 
 
 def _controller_time_limit(limits, name: str) -> float:

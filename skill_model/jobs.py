@@ -14,7 +14,7 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.results import write_csv, write_json
-from skill_model.checkpoint import load_skill_model
+from skill_model.checkpoint import load_checkpoint, load_skill_model
 from skill_model.curves import time_to_plateau
 from skill_model.evaluation import evaluate, fixed_start, heldout_starts, plot_boxplots, plot_distance
 from skill_model.features import n_inputs, parse_features
@@ -25,6 +25,7 @@ from skill_model.policy import SkillPolicy
 from skill_model.reuse import adopt, find_trained, training_identity
 from skill_model.teachers import TeacherPolicy, recorded_people
 from skill_model.training import TrainConfig, train
+from skill_model.window_policy import WindowedSkillPolicy
 from warp_assembly.demos.dataset import DemoDataset, load_demos
 from warp_assembly.demos.demonstrator import DemonstratorConfig
 from warp_assembly.demos.operators import OperatorFamily
@@ -152,10 +153,11 @@ def _recorded_people(cfg: DictConfig):
 
 
 def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: float, record_worlds: int,
-              recorded=None):
+              recorded=None, window: int | None = None):
     """One closed-loop evaluation from ``starts``: of ``model`` at output ``strength`` (cfg.eval's other
-    settings), or of the teachers when ``model`` is None (``policy=teachers``; ``recorded``: their people's
-    (person, experience) pairs, :func:`_recorded_people`)."""
+    settings; ``window``: run on windows of that many predictions, :func:`_window`), or of the teachers when
+    ``model`` is None (``policy=teachers``; ``recorded``: their people's (person, experience) pairs,
+    :func:`_recorded_people`)."""
     ev = cfg.eval
     batch = min(int(ev.batch), len(starts))
     if model is None:
@@ -166,11 +168,30 @@ def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: floa
                                recorded=recorded)
     else:
         hold = int(ev.hold) if ev.hold is not None else int(model.config.stride)
-        policy = SkillPolicy(model, num_worlds=batch, mode=str(ev.mode), hold=hold, strength=strength,
-                             noise_scale=float(ev.noise_scale), seed=int(cfg.seed), device=str(cfg.device))
+        kwargs = dict(mode=str(ev.mode), hold=hold, strength=strength, noise_scale=float(ev.noise_scale),
+                      seed=int(cfg.seed), device=str(cfg.device))
+        policy = (SkillPolicy(model, num_worlds=batch, **kwargs) if window is None
+                  else WindowedSkillPolicy(model, batch, window, **kwargs))
     result = evaluate(policy, task, starts, tuple(float(t) for t in ev.time_limits), device=str(cfg.device),
                       record_worlds=record_worlds, progress=bool(cfg.progress), clip_wrench=bool(ev.clip_wrench))
     return policy, result
+
+
+def _window(cfg: DictConfig, checkpoint: Path | None) -> int | None:
+    """``cfg.eval.window`` as a number of predictions: None (the carried state), an int, or ``trained`` (the
+    checkpoint's memory N + 1, its training windows)."""
+    window = cfg.eval.get("window")
+    if window is None:
+        return None
+    if str(window) == "trained":
+        memory = (load_checkpoint(checkpoint).get("train_config") or {}).get("memory") if checkpoint else None
+        if memory is None:
+            raise ValueError(f"eval.window=trained needs the checkpoint's training memory N; {checkpoint} records none "
+                             "(give eval.window a number of predictions)")
+        return int(memory) + 1
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+        raise ValueError(f"eval.window must be null, trained or a positive number of predictions; got {window!r}")
+    return window
 
 
 def _write_rollouts(result, path: Path) -> None:
@@ -212,7 +233,8 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     ev = cfg.eval
     starts = _starts(task, str(ev.starts), int(ev.rollouts), int(cfg.seed))
     recorded = _recorded_people(cfg) if model is None else None  # read the dataset once for every evaluation
-    policy, result = _rollouts(cfg, model, task, starts, float(ev.strength), int(ev.record_worlds), recorded)
+    window = _window(cfg, checkpoint) if model is not None else None
+    policy, result = _rollouts(cfg, model, task, starts, float(ev.strength), int(ev.record_worlds), recorded, window)
     limit = max(result.limits)
     summaries = {f"{lim:g}s": result.summary(lim) for lim in result.limits}
     _write_rollouts(result, out_dir / "rollouts.csv")
@@ -226,7 +248,7 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     for v in ev.get("variants") or []:
         v_starts = _starts(task, str(v.get("starts", ev.starts)), int(v.get("rollouts", ev.rollouts)), int(cfg.seed))
         v_strength = float(v.get("strength", ev.strength))
-        _, v_result = _rollouts(cfg, model, task, v_starts, v_strength, 0, recorded)
+        _, v_result = _rollouts(cfg, model, task, v_starts, v_strength, 0, recorded, window)
         _write_rollouts(v_result, out_dir / f"rollouts_{v.name}.csv")
         variants[str(v.name)] = {"starts": str(v.get("starts", ev.starts)), "rollouts": v_result.rollouts,
                                  "strength": v_strength, "wall_s": v_result.wall_s,
@@ -251,6 +273,7 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         "operator": OmegaConf.to_container(cfg.operator) if model is None else None,
         "mode": str(ev.mode) if model is not None else None,
         "hold": getattr(policy, "hold", None),
+        "window": window,
         "strength": float(ev.strength) if model is not None else None,
         "limits": summaries,
         "wrench": result.wrench.summary(),

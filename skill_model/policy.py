@@ -134,12 +134,12 @@ class SkillPolicy:
         rows = torch.where(good[:, None], rows, self.model.in_mean.to(rows.dtype)[None, :])
         if self._frame % self.hold in self._phases:
             due = self._age % self.hold == 0
-            params, state = self.model(self.model.standardise_inputs(rows).unsqueeze(1), self._primed(rows, due & good))
+            params, state = self._predict(rows, due & good)
             f_h = self.strength * self.model.wrench_from_standard(self._draw(params))
             out_bad = good & ~torch.isfinite(f_h.sum(dim=1)) & due
             status = torch.where(out_bad, torch.full_like(status, 3), status)
             take = due & (status == 0)
-            self._state = self._merge(take, state, self._state)
+            self._commit(take, state)
             self._f_h = torch.where(take[:, None], f_h, self._f_h)
             self._fresh = self._fresh & ~take
         ok = status == 0
@@ -148,6 +148,15 @@ class SkillPolicy:
         # age runs on for flagged worlds too: their prediction phase (which `_phases` tracks) stays put
         self._age += 1
         return torch.where(ok[:, None], self._f_h, torch.zeros_like(self._f_h))
+
+    def _predict(self, rows: torch.Tensor, due: torch.Tensor):
+        """The mixture for this tick's ``rows (B, 19)`` and the encoder state after it, stepped from each world's
+        own state (``due (B,)``: the worlds whose prediction counts; the others' results are discarded)."""
+        return self.model(self.model.standardise_inputs(rows).unsqueeze(1), self._primed(rows, due))
+
+    def _commit(self, take: torch.Tensor, state) -> None:
+        """Keep the new state of the worlds ``take (B,)`` whose prediction was taken."""
+        self._state = self._merge(take, state, self._state)
 
     def _primed(self, rows: torch.Tensor, due: torch.Tensor):
         """The encoder state to step from: the worlds' own, except that fresh ``due`` worlds of a model

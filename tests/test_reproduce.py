@@ -107,6 +107,22 @@ def test_memory_loss_verdict_reads_the_shared_pivots_not_the_own_curves(tmp_path
         assert "N=1: -1.000, N=5: -0.800, N=25: -0.600 (ρ = 1.00)" in f.evidence  # the own curves, reported beside
 
 
+@pytest.mark.parametrize("n1_on_windows, verdict", [(0.02, "holds"), (0.6, "does not")])
+def test_memory_window_verdict_compares_each_model_both_ways(tmp_path, n1_on_windows, verdict):
+    """Fig. 5.5 with the memory models on their training windows (the windows job: ``+memory`` overrides, no
+    training) against their own evaluation with the state carried from the start, on the same starts."""
+    for i, (n, carried, windowed) in enumerate([(1, 0.02, n1_on_windows), (5, 0.3, 0.6), (25, 0.6, 0.6)]):
+        _fake_job(tmp_path / "5.1" / "sweep_memory_default", i, {"train.memory": n, "seed": 0}, -1.0,
+                  np.arange(300) < 300 * carried)
+        _fake_job(tmp_path / "5.1" / "windows_default", i, {"+memory": n, "seed": 0}, None,
+                  np.arange(300) < 300 * windowed)
+    found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
+    f = found["memory_window"]
+    assert f.verdict == verdict, f
+    assert f.jobs == ("sweep_memory_default", "windows_default") and f.figures[0].is_file()
+    assert "N=1: carried 2.0 %" in f.ours and f"window {100 * n1_on_windows:.1f} %" in f.ours
+
+
 @pytest.mark.parametrize("k4_least_squares, verdict", [(0.0, "holds"), (0.6, "partly")])
 def test_decoding_verdict_compares_each_k_both_ways(tmp_path, k4_least_squares, verdict):
     """Section 3.3.5: the k sweep's models sampled (their own evaluation) against the same models decoded by least
@@ -223,6 +239,12 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
             sweep.job_dir(seed, f"memory_{memory}").mkdir(parents=True)
             (sweep.job_dir(seed, f"memory_{memory}") / "results.json").write_text('{"success_rate": 0.5}')
     assert sweep.done  # a relaunch skips it
+    # its models once more on their training windows, on the same starts (no variants: the verdict reads these)
+    windows = next(j for j in jobs if j.name == "windows_default")
+    assert names.index("windows_default") == names.index("sweep_memory_default") + 1
+    assert "eval.window=trained" in windows.argv and "+memory=1,5,10,25,50,100" in windows.argv
+    assert f"checkpoint={sweep.out}/seed_${{seed}}/memory_${{memory}}/checkpoint.pt" in windows.argv
+    assert not [a for a in windows.argv if a.startswith("eval.variants")] and windows.leaves[0] == "memory_1"
     # Fig. 5.5's loss on shared pivots reads every model of the sweep's seeds and memories, after all multiruns
     shared = next(j for j in jobs if j.name == "memory_loss_default")
     assert f"sweep_dir={sweep.out}" in shared.argv and "seeds=[0,2,3]" in shared.argv

@@ -182,6 +182,16 @@ def test_eval_skill_script_on_a_tiny_checkpoint(tmp_path):
         assert len(list(csv.DictReader(fh))) == 5
     for key in ("boxplot_png", "distance_png", "rrd"):
         assert Path(out[key]).stat().st_size > 0
+    assert out["window"] is None  # the thesis' inference: the state carried from the start
+    # on its training windows: N + 1 = 5 predictions, read from the checkpoint
+    windowed = _run([ROOT / "scripts" / "eval_skill.py", tmp_path / "train" / "checkpoint.pt", "eval.window=trained",
+                     f"hydra.run.dir={tmp_path / 'eval_window'}", "eval.rollouts=3", "eval.batch=3",
+                     "eval.time_limits=[0.2]", "eval.record_worlds=0", "threads=1", "progress=false"])
+    assert windowed["window"] == 5 and windowed["rollouts"] == 3
+    bad = subprocess.run([sys.executable, ROOT / "scripts" / "eval_skill.py", tmp_path / "train" / "checkpoint.pt",
+                          "eval.window=0", f"hydra.run.dir={tmp_path / 'eval_bad'}", "progress=false"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=240)
+    assert bad.returncode != 0 and "eval.window must be null, trained or a positive number" in bad.stderr
     # relaunched into its folder with skip_done (a sweep's seed run again): the evaluated model is kept as it is
     (tmp_path / "eval" / "rollouts.csv").unlink()
     again = _run([ROOT / "scripts" / "eval_skill.py", tmp_path / "train" / "checkpoint.pt",

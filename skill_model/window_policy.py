@@ -1,0 +1,67 @@
+"""The skill run on the windows it was trained on, instead of with its state carried from the rollout's start.
+
+Training feeds the encoder windows of ``N + 1`` network steps from a zero state (section 3.3.3); the thesis runs
+the recurrent skill with its state carried through the whole execution (only the next input is needed, section
+3.3.2), so after ``t`` seconds the state has seen ``t / s`` steps — fewer than a training window early on and
+ever more afterwards. :class:`WindowedSkillPolicy` re-encodes each world's last ``W`` network-step rows from a
+zero state at every prediction, which for ``W = N + 1`` is exactly a training sample (held-out losses of both:
+:func:`skill_model.shared_samples.carried_losses` and :func:`~skill_model.shared_samples.pivot_losses`).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from skill_model.model import SkillModel
+from skill_model.policy import SkillPolicy
+
+
+class WindowedSkillPolicy(SkillPolicy):
+    """:class:`SkillPolicy` whose every prediction encodes the world's last ``window`` network-step rows afresh.
+
+    Rows enter a world's window only at its prediction ticks (every ``hold`` frames), so with ``hold`` equal to the
+    model's stride the window spans ``window · stride`` frames, as in training. Until a world has seen ``window``
+    ticks since its reset, its shorter history is encoded (the first prediction sees one row). Costs ``window``
+    encoder steps per prediction instead of one, and one device sync per tick while some window is not full.
+    """
+
+    def __init__(self, model: SkillModel, num_worlds: int, window: int, **kwargs):
+        if window < 1:
+            raise ValueError(f"window must be at least 1 network step; got {window}")
+        if model.config.start_padding > 0:
+            raise ValueError(f"a model trained with start_padding {model.config.start_padding} saw rest rows before "
+                             "each demo; windowed inference does not prime them: run it with window=None")
+        super().__init__(model, num_worlds, **kwargs)
+        self.window = int(window)
+        self._rows_seen = torch.zeros(num_worlds, self.window, model.config.n_inputs, device=self.device)
+        self._count = torch.zeros(num_worlds, dtype=torch.long, device=self.device)
+
+    def reset(self, mask: torch.Tensor | None = None) -> None:
+        super().reset(mask)  # validates the mask
+        if mask is None:
+            self._rows_seen = torch.zeros_like(self._rows_seen)
+            self._count = torch.zeros_like(self._count)
+            return
+        mask = mask.to(self.device)
+        self._rows_seen = torch.where(mask[:, None, None], 0.0, self._rows_seen)
+        self._count = torch.where(mask, 0, self._count)
+
+    def _predict(self, rows: torch.Tensor, due: torch.Tensor):
+        """Each world's window with this tick's row appended (for ``due`` worlds), encoded from a zero state."""
+        z = self.model.standardise_inputs(rows)
+        shifted = torch.cat([self._rows_seen[:, 1:], z[:, None]], dim=1)
+        windows = torch.where(due[:, None, None], shifted, self._rows_seen)
+        count = torch.where(due, (self._count + 1).clamp(max=self.window), self._count)
+        if bool((count == self.window).all()):
+            encoding, _ = self.model.encode(windows)
+        else:  # rows before a world's first one are skipped by holding its state at zero through them
+            state, first = self._initial, self.window - count
+            for j in range(self.window):
+                encoding, stepped = self.model.encode(windows[:, j : j + 1], state)
+                state = self._merge(first <= j, stepped, self._initial) if stepped is not None else None
+        return self.model.head(encoding), (windows, count)
+
+    def _commit(self, take: torch.Tensor, state) -> None:
+        windows, count = state
+        self._rows_seen = torch.where(take[:, None, None], windows, self._rows_seen)
+        self._count = torch.where(take, count, self._count)
