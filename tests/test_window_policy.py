@@ -24,6 +24,13 @@ def _inputs(b, t, seed=0):
     return x, torch.randn(t, b, 6, generator=g) * 0.01, torch.randn(t, b, 6, generator=g)
 
 
+def _lstm_and_inputs(demos, b, t, window):
+    """A small LSTM-MDN, inputs for ``b`` worlds over ``t`` frames, their rows ``(b, t, 19)`` and a windowed policy."""
+    model = build_model(ModelConfig(units=7, k=3), demos, seed=1).eval()
+    x, xd, f = _inputs(b, t)
+    return model, (x, xd, f), torch.cat([x, xd, f], -1).transpose(0, 1), WindowedSkillPolicy(model, b, window, mode="mean")
+
+
 def _window_forward(model, rows):
     """The least-squares wrench of the model on ``rows (B, L, 19)`` from a zero state, as in training."""
     with torch.no_grad():
@@ -53,10 +60,7 @@ def test_a_window_longer_than_the_rollout_is_the_carried_state(demos):
 
 
 def test_reset_empties_only_the_masked_worlds_windows(demos):
-    model = build_model(ModelConfig(units=7, k=3), demos, seed=1).eval()
-    x, xd, f = _inputs(2, 7)
-    rows = torch.cat([x, xd, f], -1).transpose(0, 1)
-    policy = WindowedSkillPolicy(model, 2, 4, mode="mean")
+    model, (x, xd, f), rows, policy = _lstm_and_inputs(demos, 2, 7, window=4)
     for t in range(7):
         if t == 4:
             policy.reset(torch.tensor([False, True]))
@@ -66,10 +70,7 @@ def test_reset_empties_only_the_masked_worlds_windows(demos):
 
 
 def test_a_bad_world_leaves_its_window_and_the_others_alone(demos):
-    model = build_model(ModelConfig(units=7, k=3), demos, seed=1).eval()
-    x, xd, f = _inputs(2, 5)
-    rows = torch.cat([x, xd, f], -1).transpose(0, 1)
-    policy = WindowedSkillPolicy(model, 2, 3, mode="mean")
+    model, (x, xd, f), rows, policy = _lstm_and_inputs(demos, 2, 5, window=3)
     for t in range(5):
         xt = x[t].clone()
         if t == 2:
