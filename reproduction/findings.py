@@ -274,7 +274,7 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                     f"scored where its N allows (other samples for every N), gives best losses "
                     f"{', '.join(f'N={v}: {loss[v]:.3f}' for v in values)} (ρ = {own_rho:.2f}). Rule: on the shared "
                     "steps ρ ≤ −0.7, and the longest N lowest with its interval to the shortest below 0.")
-                f_loss.figures = [root / "5.1" / f"memory_loss_{family}" / "shared_loss.png"]
+                f_loss.figures = [p for p in (root / "5.1" / f"memory_loss_{family}" / "shared_loss.png",) if p.is_file()]
             carried_png = []
             if len(values) >= 2:
                 short, _ = _limits(all_jobs)
