@@ -123,6 +123,7 @@ eval:
   - 20.0
   mode: sample
   hold: null
+  window: null
   strength: 2.0
   noise_scale: 0.5
   record_worlds: 0
