@@ -1,6 +1,6 @@
 """Benchmark: world-frames per second of the closed-loop skill evaluation (thesis section 5.1.2).
 
-    python scripts/bench_skill_eval.py [--worlds 1000] [--seconds 3] [--threads 2]
+    python scripts/bench_skill_eval.py [--worlds 1000] [--seconds 3] [--threads 2] [--window 26]
 
 Measures, in one run, on the same task, shipped skill, held-out starts and settings (sampled, the checkpoint's
 stride as hold, strength 2.0, the teach-device clip): ``evaluate`` with all ``--worlds`` worlds in one batch,
@@ -9,7 +9,10 @@ over batches: what a per-environment Python loop costs; run on ``--loop-worlds``
 world). ``--seconds`` of simulated time, short enough that no batch ends early. Prints a per-stage breakdown
 of the batched loop (skill ``act``, ``sim.step``, the rest: clip, statistics, bookkeeping) and, as the last
 line, one JSON object {"task", "worlds", "world_frames_per_s", "loop_world_frames_per_s", "ratio_vs_loop",
-"threads", "stages_ms_per_frame"}. Quote the median of repeats; this VM's speed varies with its load.
+"threads", "stages_ms_per_frame"}. With ``--window W`` the batched loop is also run with the skill on windows of
+W predictions (:class:`skill_model.window_policy.WindowedSkillPolicy`, ``eval.window``) on the same starts, and
+the JSON adds "window", "window_world_frames_per_s" and "window_cost_vs_carried" (carried rate / windowed rate).
+Quote the median of repeats; this VM's speed varies with its load.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from skill_controller.config import shipped_checkpoint
 from skill_model.checkpoint import load_skill_model
 from skill_model.evaluation import evaluate, heldout_starts
 from skill_model.policy import SkillPolicy
+from skill_model.window_policy import WindowedSkillPolicy
 from warp_assembly.sim import AssemblySim
 from warp_assembly.tasks.library import make_task
 
@@ -62,10 +66,13 @@ class TimedSim(AssemblySim):
 
 
 def world_frames_per_s(model, task, starts: torch.Tensor, batch: int, seconds: float, strength: float,
-                       stages: dict | None = None) -> float:
+                       stages: dict | None = None, window: int | None = None) -> float:
     """One ``evaluate`` of ``starts`` in batches of ``batch`` worlds for ``seconds`` s: simulated world-frames per
-    wall-clock second. ``stages``: add the time of the skill's ``act`` and of ``sim.step`` (s) to it."""
-    policy = TimedPolicy(SkillPolicy(model, batch, hold=int(model.config.stride), strength=strength, seed=0))
+    wall-clock second. ``stages``: add the time of the skill's ``act`` and of ``sim.step`` (s) to it. ``window``:
+    the skill on windows of that many predictions instead of its carried state."""
+    kwargs = dict(hold=int(model.config.stride), strength=strength, seed=0)
+    skill = SkillPolicy(model, batch, **kwargs) if window is None else WindowedSkillPolicy(model, batch, window, **kwargs)
+    policy = TimedPolicy(skill)
     sim = TimedSim(task, batch, device="cpu")
     result = evaluate(policy, task, starts, seconds, sim=sim)
     frames = len(starts) * round(seconds / sim.params.frame_dt)
@@ -85,6 +92,7 @@ def main() -> None:
     ap.add_argument("--strength", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--window", type=int, default=None, help="also time the skill on windows of this many predictions")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     task = make_task(args.task)
@@ -103,9 +111,15 @@ def main() -> None:
           f"at a time {loop_rate:,.0f}; ratio {rate / loop_rate:.0f}x")
     print("ms per batched frame: " + ", ".join(f"{k} {v:.2f}" for k, v in per_frame.items()))
     print(f"500 rollouts x 20 s at 100 Hz take {500 * 2000 / rate:.0f} s at this rate (no early exits)")
-    print(json.dumps({"task": args.task, "worlds": args.worlds, "world_frames_per_s": rate,
-                      "loop_world_frames_per_s": loop_rate, "ratio_vs_loop": rate / loop_rate,
-                      "threads": args.threads, "stages_ms_per_frame": per_frame}))
+    out = {"task": args.task, "worlds": args.worlds, "world_frames_per_s": rate, "loop_world_frames_per_s": loop_rate,
+           "ratio_vs_loop": rate / loop_rate, "threads": args.threads, "stages_ms_per_frame": per_frame}
+    if args.window is not None:
+        windowed = statistics.median(world_frames_per_s(model, task, starts, args.worlds, args.seconds, args.strength,
+                                                        window=args.window) for _ in range(args.repeats))
+        print(f"on windows of {args.window} predictions: {windowed:,.0f} world-frames/s, {rate / windowed:.2f}x the "
+              "carried state's time")
+        out.update(window=args.window, window_world_frames_per_s=windowed, window_cost_vs_carried=rate / windowed)
+    print(json.dumps(out))
 
 
 if __name__ == "__main__":

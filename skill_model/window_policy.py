@@ -21,16 +21,15 @@ class WindowedSkillPolicy(SkillPolicy):
 
     Rows enter a world's window only at its prediction ticks (every ``hold`` frames), so with ``hold`` equal to the
     model's stride the window spans ``window · stride`` frames, as in training. Until a world has seen ``window``
-    ticks since its reset, its shorter history is encoded (the first prediction sees one row). Costs ``window``
+    ticks since its reset, its shorter history is encoded (the first prediction sees one row). A model trained with
+    ``start_padding`` P had P rest rows before each demo: a fresh world's window starts with P rest rows at its pose
+    (zero twist and wrench), so its first windows are the training's first windows of a demo. Costs ``window``
     encoder steps per prediction instead of one, and one device sync per tick while some window is not full.
     """
 
     def __init__(self, model: SkillModel, num_worlds: int, window: int, **kwargs):
         if window < 1:
             raise ValueError(f"window must be at least 1 network step; got {window}")
-        if model.config.start_padding > 0:
-            raise ValueError(f"a model trained with start_padding {model.config.start_padding} saw rest rows before "
-                             "each demo; windowed inference does not prime them: run it with window=None")
         super().__init__(model, num_worlds, **kwargs)
         self.window = int(window)
         self._rows_seen = torch.zeros(num_worlds, self.window, model.config.n_inputs, device=self.device)
@@ -49,9 +48,17 @@ class WindowedSkillPolicy(SkillPolicy):
     def _predict(self, rows: torch.Tensor, due: torch.Tensor):
         """Each world's window with this tick's row appended (for ``due`` worlds), encoded from a zero state."""
         z = self.model.standardise_inputs(rows)
-        shifted = torch.cat([self._rows_seen[:, 1:], z[:, None]], dim=1)
-        windows = torch.where(due[:, None, None], shifted, self._rows_seen)
-        count = torch.where(due, (self._count + 1).clamp(max=self.window), self._count)
+        seen, count = self._rows_seen, self._count
+        pad = min(self.model.config.start_padding, self.window - 1)
+        if pad > 0:  # fresh worlds: rest rows at their pose fill the window first, as in training
+            rest = torch.zeros_like(rows)
+            rest[:, :7] = rows[:, :7]
+            fresh = due & (count == 0)
+            seen = torch.where(fresh[:, None, None], self.model.standardise_inputs(rest)[:, None], seen)
+            count = torch.where(fresh, pad, count)
+        shifted = torch.cat([seen[:, 1:], z[:, None]], dim=1)
+        windows = torch.where(due[:, None, None], shifted, seen)
+        count = torch.where(due, (count + 1).clamp(max=self.window), count)
         if bool((count == self.window).all()):
             encoding, _ = self.model.encode(windows)
         else:  # rows before a world's first one are skipped by holding its state at zero through them

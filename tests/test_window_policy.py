@@ -51,8 +51,10 @@ def test_each_prediction_is_the_training_forward_on_the_last_window(demos, cell,
         torch.testing.assert_close(out, _window_forward(model, rows[:, ticks]), rtol=1e-5, atol=1e-5)
 
 
-def test_a_window_longer_than_the_rollout_is_the_carried_state(demos):
-    model = build_model(ModelConfig(units=7, k=3), demos, seed=1).eval()
+@pytest.mark.parametrize("start_padding", [0, 3])
+def test_a_window_longer_than_the_rollout_is_the_carried_state(demos, start_padding):
+    """Also for a model trained with rest rows before each demo: both prime a fresh world with them."""
+    model = build_model(ModelConfig(units=7, k=3, start_padding=start_padding), demos, seed=1).eval()
     x, xd, f = _inputs(3, 8)
     carried, windowed = SkillPolicy(model, 3, mode="mean"), WindowedSkillPolicy(model, 3, 50, mode="mean")
     for t in range(8):
@@ -83,9 +85,22 @@ def test_a_bad_world_leaves_its_window_and_the_others_alone(demos):
     torch.testing.assert_close(out[1], _window_forward(model, rows[1:, [1, 3, 4]])[0], rtol=1e-5, atol=1e-5)
 
 
-def test_windowed_inference_refuses_what_it_cannot_run(demos):
+def test_a_padded_models_first_windows_start_with_rest_rows(demos):
+    """start_padding P = 2, window 4: the first prediction sees 2 rest rows at the pose and the row itself, the
+    third sees 1 rest row and three rows, from then on rows only — the training's windows at a demo's start."""
+    model = build_model(ModelConfig(units=7, k=3, start_padding=2), demos, seed=1).eval()
+    x, xd, f = _inputs(1, 5)
+    rows = torch.cat([x, xd, f], -1).transpose(0, 1)  # (1, 5, 19)
+    rest = torch.zeros(1, 2, 19)
+    rest[..., :7] = rows[:, :1, :7]
+    policy = WindowedSkillPolicy(model, 1, 4, mode="mean")
+    expected = [torch.cat([rest, rows[:, :1]], 1), torch.cat([rest, rows[:, :2]], 1),
+                torch.cat([rest[:, :1], rows[:, :3]], 1), rows[:, :4], rows[:, 1:5]]
+    for t in range(5):
+        torch.testing.assert_close(policy.act(x[t], xd[t], f[t]), _window_forward(model, expected[t]), rtol=1e-5,
+                                   atol=1e-5)
+
+
+def test_windowed_inference_refuses_an_empty_window(demos):
     with pytest.raises(ValueError, match="at least 1"):
         WindowedSkillPolicy(build_model(ModelConfig(units=7, k=3), demos, seed=1), 2, 0)
-    padded = build_model(ModelConfig(units=7, k=3, start_padding=2), demos, seed=1)
-    with pytest.raises(ValueError, match="start_padding"):
-        WindowedSkillPolicy(padded, 2, 3)
