@@ -133,7 +133,11 @@ def main(cfg: DictConfig) -> None:
     shared, own, carried_early = ({s: {} for s in seeds} for _ in range(3))
     for (s, n), payload in payloads.items():
         model = model_from_payload(payload, cfg.device)
-        per_demo = demo_means(pivot_losses(model, n, valid, pivots), demo, len(valid))[used]
+        # every step the model's own N allows, on its training windows; the shared pivots are among them
+        window = np.full(lengths.sum(), np.nan)
+        allowed = shared_pivots(lengths, n, stride, 1)[0]
+        window[allowed] = pivot_losses(model, n, valid, allowed)
+        per_demo = demo_means(window[pivots], demo, len(valid))[used]
         shared[s][n] = float(per_demo.mean())  # demos weighted alike, as the training sampler draws them
         curve = payload.get("curve") or []
         own[s][n] = min((r["eval_loss"] for r in curve), default=float("nan"))
@@ -141,9 +145,6 @@ def main(cfg: DictConfig) -> None:
         demo_rows += [[s, n, int(d), float(v)] for d, v in zip(used, per_demo)]
         # closed loop's view: the state carried from each demo's start, against the windows the model trained on
         carried = carried_losses(model, valid)
-        window = np.full_like(carried, np.nan)
-        allowed = shared_pivots(lengths, n, stride, 1)[0]
-        window[allowed] = pivot_losses(model, n, valid, allowed)
         early = np.isfinite(carried) & (seconds < closed_loop_s)
         carried_early[s][n] = float(np.nanmean(demo_means(carried[early], demo_of_row[early], len(valid))))
         horizon = max(closed_loop_s, float(cfg.plot_s))

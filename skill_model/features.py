@@ -86,6 +86,11 @@ def demo_arrays(demo: DemoLike, index: int = 0) -> tuple[np.ndarray, np.ndarray]
     return rows, rows[:, -WRENCH_DIM:]
 
 
+def demo_starts(lengths: np.ndarray) -> np.ndarray:
+    """The first row of each demonstration ``(D,)`` in the concatenation of demos of ``lengths (D,)`` steps."""
+    return np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+
+
 def stack_demos(demos: Sequence[DemoLike]) -> tuple[np.ndarray, np.ndarray]:
     """Concatenate validated demonstrations: ``(rows (ΣT, 19), lengths (D,))``."""
     if len(demos) == 0:

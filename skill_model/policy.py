@@ -169,11 +169,17 @@ class SkillPolicy:
         if not bool(prime.any()):
             self._maybe_fresh = bool(self._fresh.any())
             return self._state
-        rest = torch.zeros_like(rows)
-        rest[:, :7] = rows[:, :7]
-        seq = self.model.standardise_inputs(rest).unsqueeze(1).expand(-1, pad, -1)
+        seq = self.model.standardise_inputs(self._rest_rows(rows)).unsqueeze(1).expand(-1, pad, -1)
         _, primed = self.model.encode(seq, self._initial)
         return self._merge(prime, primed, self._state)
+
+    @staticmethod
+    def _rest_rows(rows: torch.Tensor) -> torch.Tensor:
+        """Rows ``(B, 19)`` at rest at the worlds' poses ``rows[:, :7]``: zero twist and wrench, as a padded model's
+        training saw before each demonstration."""
+        rest = torch.zeros_like(rows)
+        rest[:, :7] = rows[:, :7]
+        return rest
 
     def _draw(self, params: MixtureParams) -> torch.Tensor:
         if self.mode == "mean":

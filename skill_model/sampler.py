@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from skill_model.features import ROW_WIDTH, WRENCH_DIM, DemoLike, stack_demos
+from skill_model.features import ROW_WIDTH, WRENCH_DIM, DemoLike, demo_starts, stack_demos
 
 
 class SubsequenceSampler:
@@ -38,7 +38,7 @@ class SubsequenceSampler:
                 f"no demonstration is long enough for N = {memory} at stride {stride} "
                 f"(needs more than {span} steps; the longest has {int(lengths.max())})"
             )
-        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        starts = demo_starts(lengths)
         # first valid pivot of each usable demonstration, and how many follow it
         self._first = (starts + memory * stride)[keep]
         self._count = n_valid[keep]
@@ -90,7 +90,7 @@ def pad_starts(rows: np.ndarray, lengths: np.ndarray, count: int) -> tuple[np.nd
     first pose, zero twist, zero wrench): ``(rows (ΣT + D·count, 19), lengths + count)``."""
     if count == 0:
         return rows, lengths
-    at = np.repeat(np.concatenate([[0], np.cumsum(lengths)[:-1]]), count)  # each demo's first row, count times
+    at = np.repeat(demo_starts(lengths), count)  # each demo's first row, count times
     rest = np.zeros((len(at), ROW_WIDTH), dtype=rows.dtype)
     rest[:, :7] = rows[at, :7]
     return np.insert(rows, at, rest, axis=0), lengths + count

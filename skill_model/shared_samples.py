@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from skill_model.features import WRENCH_DIM, DemoLike, feature_columns, stack_demos
+from skill_model.features import WRENCH_DIM, DemoLike, demo_starts, feature_columns, stack_demos
 from skill_model.mdn import mixture_log_prob, mixture_mean
 from skill_model.model import SkillModel
 
@@ -37,7 +37,7 @@ def shared_pivots(lengths: np.ndarray, memory: int, stride: int, step: int) -> t
     if memory < 0 or stride < 1 or step < 1:
         raise ValueError(f"need memory N >= 0, stride >= 1 and step >= 1; got {memory}, {stride}, {step}")
     lengths = np.asarray(lengths, dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    starts = demo_starts(lengths)
     per_demo = [np.arange(memory * stride, length - stride, step, dtype=np.int64) for length in lengths]
     rows = np.concatenate([start + t for start, t in zip(starts, per_demo)])
     demo = np.repeat(np.arange(len(lengths)), [len(t) for t in per_demo])
@@ -56,7 +56,7 @@ def pivot_losses(model: SkillModel, memory: int, demos: Sequence[DemoLike], pivo
     """
     stride = model.config.stride
     rows, lengths = stack_demos(demos)
-    first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    first = demo_starts(lengths)
     pivots = np.asarray(pivots, dtype=np.int64)
     demo_of = np.searchsorted(first, pivots, side="right") - 1
     if pivots.size and (pivots.min() < 0 or pivots.max() >= rows.shape[0]
@@ -90,7 +90,7 @@ def carried_losses(model: SkillModel, demos: Sequence[DemoLike], chunk: int = 25
     stride = model.config.stride
     rows, lengths = stack_demos(demos)
     inputs, labels = _standardised(model, rows)
-    first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    first = demo_starts(lengths)
     # one sequence per demo and phase: its rows, and each row's label one network step later (-1: none)
     sequences = [np.arange(f + phase, f + n, stride) for f, n in zip(first, lengths) for phase in range(min(stride, n))]
     device = model.in_mean.device

@@ -51,10 +51,8 @@ class WindowedSkillPolicy(SkillPolicy):
         seen, count = self._rows_seen, self._count
         pad = min(self.model.config.start_padding, self.window - 1)
         if pad > 0:  # fresh worlds: rest rows at their pose fill the window first, as in training
-            rest = torch.zeros_like(rows)
-            rest[:, :7] = rows[:, :7]
             fresh = due & (count == 0)
-            seen = torch.where(fresh[:, None, None], self.model.standardise_inputs(rest)[:, None], seen)
+            seen = torch.where(fresh[:, None, None], self.model.standardise_inputs(self._rest_rows(rows))[:, None], seen)
             count = torch.where(fresh, pad, count)
         shifted = torch.cat([seen[:, 1:], z[:, None]], dim=1)
         windows = torch.where(due[:, None, None], shifted, seen)
