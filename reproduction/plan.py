@@ -273,6 +273,16 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                 "scripts/memory_loss.py", f"sweep_dir={out / '5.1' / f'sweep_memory_{family}'}",
                 f"seeds={_hydra_value(list(seeds))}", f"memories={_hydra_value(list(size['sweeps']['memory']))}",
                 f"threads={threads}", f"hydra.run.dir={job_out}"), job_out))
+    scored = [name for name in ("k", "memory", "features", "quality", "baselines") if name in size["sweeps"]]
+    if scored:
+        # the thesis sweeps' held-out losses split into pushing and let-go steps (f_h = 0), every model of a sweep
+        # on the same steps: the let-go steps, scored near the σ floor, dominate the mean of the training curves
+        for family in size["sweep_families"]:
+            job_out = out / "5.1" / f"loss_split_{family}"
+            sweeps = [str(out / "5.1" / f"sweep_{name}_{family}") for name in scored]
+            jobs.append(Job(f"loss_split_{family}", "5.1", "Fig. 5.4-5.6", (
+                "scripts/loss_split.py", f"sweep_dirs={_hydra_value(sweeps)}", f"threads={threads}",
+                f"hydra.run.dir={job_out}"), job_out))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""
     for name, figure in STUDIES.items():
         job_out = out / "5.2" / name

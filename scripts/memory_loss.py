@@ -26,18 +26,8 @@ from omegaconf import DictConfig, OmegaConf
 from assembly_common.plotting import pyplot, save_figure
 from assembly_common.results import write_csv, write_json
 from skill_model.checkpoint import load_checkpoint, model_from_payload
-from skill_model.jobs import select_demos
+from skill_model.jobs import held_out_demos
 from skill_model.shared_samples import carried_losses, demo_means, pivot_losses, shared_pivots
-from warp_assembly.demos.dataset import load_demos
-
-
-def _held_out_source(model_dir: Path) -> tuple[str, str, str]:
-    """``(dataset path, training and held-out filter keys)`` of a sweep model, from its Hydra config."""
-    path = model_dir / ".hydra" / "config.yaml"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} is missing: {model_dir} is not a job folder of a Hydra sweep")
-    cfg = OmegaConf.load(path)
-    return str(cfg.dataset), str(cfg.train_mask), str(cfg.valid_mask)
 
 
 def _plot(memories: list[int], shared: dict, own: dict, path: Path) -> Path:
@@ -93,12 +83,7 @@ def _load_sweep(sweep: Path, seeds: list[int], memories: list[int]) -> tuple[dic
     missing = [str(d / "checkpoint.pt") for d in dirs.values() if not (d / "checkpoint.pt").is_file()]
     if missing:
         raise FileNotFoundError(f"{len(missing)} models of the sweep are not trained, e.g. {missing[:3]}")
-    sources = {_held_out_source(d) for d in dirs.values()}
-    if len(sources) != 1:
-        raise ValueError(f"the models were trained against different held-out demos {sorted(sources)}; "
-                         "their losses do not compare")
-    dataset, train_mask, valid_mask = sources.pop()
-    _, valid = select_demos(load_demos(Path(to_absolute_path(dataset))), train_mask, valid_mask)
+    valid = held_out_demos(list(dirs.values()))
     payloads = {key: load_checkpoint(d / "checkpoint.pt") for key, d in dirs.items()}
     for (s, n), p in payloads.items():
         recorded = (p.get("train_config") or {}).get("memory")

@@ -69,6 +69,29 @@ def select_demos(data: DemoDataset, train_mask: str, valid_mask: str) -> tuple[l
     return train_demos, valid_demos
 
 
+def held_out_demos(model_dirs: list[Path]) -> list:
+    """The held-out demonstrations that the sweep models in ``model_dirs`` were trained against.
+
+    Each folder is a sweep job's (its ``.hydra/config.yaml`` names ``dataset`` and ``valid_mask``). Raises when a
+    folder is not a job folder, or when the models held out different demos, because their losses would not compare.
+    """
+    sources = set()
+    for model_dir in model_dirs:
+        path = Path(model_dir) / ".hydra" / "config.yaml"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} is missing: {model_dir} is not a job folder of a Hydra sweep")
+        cfg = OmegaConf.load(path)
+        sources.add((str(cfg.dataset), str(cfg.valid_mask)))
+    if len(sources) != 1:
+        raise ValueError(f"the models were trained against different held-out demos {sorted(sources)}; "
+                         "their losses do not compare")
+    dataset, valid_mask = sources.pop()
+    data = load_demos(Path(to_absolute_path(dataset)))
+    if valid_mask not in data.masks:
+        raise ValueError(f"no filter key {valid_mask!r} in {dataset}; it has {sorted(data.masks)}")
+    return [d for k, d in zip(data.keys, data.demos) if k in set(data.masks[valid_mask])]
+
+
 def training_inputs(cfg: DictConfig) -> tuple[ModelConfig, TrainConfig, Path, list, list]:
     """What a training run of ``cfg`` trains on: ``(model config, train config, dataset path, training demos,
     held-out demos)`` — the model's units from its parameter budget (section 5.1.3), the demos by filter key."""
