@@ -137,6 +137,28 @@ def _carried_memory_evidence(root: Path, family: str, f: Finding) -> list[Path]:
     return [p for p in (job / "carried_loss.png",) if p.is_file()]
 
 
+def _loss_split_evidence(root: Path, family: str, sweep: str, values: list[str], f: Finding) -> list[Path]:
+    """Add to ``f``'s evidence the sweep's held-out loss on pushing and on let-go steps apart
+    (``scripts/loss_split.py``; context, not part of the verdict); returns its figure, or nothing when that job
+    has not run or did not score this sweep."""
+    job = root / "5.1" / f"loss_split_{family}"
+    results = json.loads((job / "results.json").read_text()) if (job / "results.json").is_file() else {}
+    summary = (results.get("sweeps") or {}).get(f"sweep_{sweep}_{family}")
+    if not summary:
+        return []
+    models = {v: summary["models"][f"{sweep}_{v}"] for v in values if f"{sweep}_{v}" in summary["models"]}
+    text = lambda kind: ", ".join(f"{v}: {m[kind]:.2f}" for v, m in models.items())  # noqa: E731
+    f.evidence += (f" Split by label on the same {summary['pivots']} held-out steps (loss_split): on the "
+                   f"{1 - summary['let_go_share']:.0%} where the person pushes {text('push_loss')}; on the "
+                   f"{summary['let_go_share']:.0%} where they have let go (f_h = 0, scored near the σ floor) "
+                   f"{text('let_go_loss')}.")
+    numeric = [v for v in models if v.replace(".", "", 1).isdigit()]
+    if len(numeric) == len(models) >= 3:
+        f.evidence += (f" Spearman on the pushing steps: "
+                       f"{spearman([float(v) for v in numeric], [models[v]['push_loss'] for v in numeric]):.2f}.")
+    return [p for p in (job / "loss_split.png",) if p.is_file()]
+
+
 def _by_value(jobs: Sequence[SweepJob]) -> dict[str, list[SweepJob]]:
     out: dict[str, list[SweepJob]] = defaultdict(list)
     for j in jobs:
@@ -246,6 +268,8 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                                            f"within {short}: " + _rates_text(
                                                {v: _rate(lse[v], short) for v in values if v in lse}, "k") + ".")
             f_loss.figures = f_sim.figures = png
+            if len(values) >= 2:
+                f_loss.figures = [*png, *_loss_split_evidence(root, family, name, values, f_loss)]
             out += [f_loss, f_sim]
         elif name == "memory":
             f_loss = Finding(f"memory_loss:{family}", "5.1.4", figure,
@@ -275,6 +299,7 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                     f"{', '.join(f'N={v}: {loss[v]:.3f}' for v in values)} (ρ = {own_rho:.2f}). Rule: on the shared "
                     "steps ρ ≤ −0.7, and the longest N lowest with its interval to the shortest below 0.")
                 f_loss.figures = [p for p in (root / "5.1" / f"memory_loss_{family}" / "shared_loss.png",) if p.is_file()]
+                f_loss.figures += _loss_split_evidence(root, family, name, values, f_loss)
             carried_png = []
             if len(values) >= 2:
                 short, _ = _limits(all_jobs)
@@ -309,6 +334,8 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                 _success_finding(f_sim, rates, parts, f"success within {long} on the reported mixed starts; "
                                  "'good' = interval reaches half the best rate (thesis ẋ alone: 56 %).")
             f_loss.figures = f_sim.figures = png
+            if full in loss and len(values) >= 2:
+                f_loss.figures = [*png, *_loss_split_evidence(root, family, name, values, f_loss)]
             out += [f_loss, f_sim]
         elif name == "quality":
             f_sim = Finding(f"quality_sim:{family}", "5.1.6", figure, "All demonstrations give the best skill; Q1→Q2 "

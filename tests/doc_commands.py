@@ -138,6 +138,7 @@ HYDRA_SMOKE = {
                                  "progress": "false", "threads": "1"},
     "analyze_dataset.py": {},
     "memory_loss.py": {"seeds": "[0]", "memories": "[1,5]", "threads": "1"},  # the memory-sweep fixture's models
+    "loss_split.py": {"threads": "1"},
     "fit_contact_params.py": {"fit.iterations": "2", "case.frames": "10"},
     # the pipeline on two quick jobs (tests/test_reproduce.py runs the whole smoke size)
     "reproduce.py": {"size": "smoke", "only": "[fig5_16_tracking,timing]", "progress": "false"},
@@ -169,6 +170,7 @@ def _substitute(token: str, fx: Fixtures, n: int) -> str:
         (r"multirun/sweep_[^/]+/(<time>|[\d_-]+)", str(fx.sweep)),
         (r"^dataset=.*$", f"dataset={ds}"),
         (r"^sweep_dir=.*$", f"sweep_dir={fx.memory_sweep}"),
+        (r"^sweep_dirs=.*$", f"sweep_dirs=[{fx.memory_sweep}]"),
         (r"^(data/[\w.]+\.hdf5|demos\.h5|/shared/demos\.hdf5)$", ds),
         (r"^demos\.rrd$", str(fx.scratch / f"replay_{n}.rrd")),
         (r"\$s$", "2.0"),

@@ -77,6 +77,28 @@ def test_k_sweep_verdict_follows_the_data(tmp_path, k1_succeeds):
     assert found["memory_loss"].verdict == "not run" and found["fidelity"].verdict == "not run"
 
 
+@pytest.mark.parametrize("split", [True, False])
+def test_k_loss_cites_the_pushing_and_let_go_steps_apart_without_changing_its_verdict(tmp_path, split):
+    sweep = tmp_path / "5.1" / "sweep_k_default"
+    rng = np.random.default_rng(0)
+    losses = {1: 4.0, 2: 2.0, 4: 1.0, 8: 0.5, 16: 0.48}
+    for i, k in enumerate(losses):
+        _fake_job(sweep, i, {"skill.k": k, "seed": 0}, losses[k], rng.random(100) < 0.5)
+    if split:
+        job = tmp_path / "5.1" / "loss_split_default"
+        job.mkdir(parents=True)
+        models = {f"k_{k}": {"push_loss": 5.0 - 0.1 * i, "let_go_loss": -30.0 - i} for i, k in enumerate(losses)}
+        (job / "results.json").write_text(json.dumps({"sweeps": {"sweep_k_default": {
+            "pivots": 1234, "let_go_share": 0.12, "models": models}}}))
+        (job / "loss_split.png").write_bytes(b"png")
+    f = next(f for f in check_sweeps(tmp_path, "default") if f.key == "k_loss:default")
+    assert f.verdict == "holds"
+    assert ("on the 88% where the person pushes 1: 5.00, 2: 4.90, 4: 4.80, 8: 4.70, 16: 4.60; on the 12% where they have "
+            "let go" in f.evidence) == split
+    assert ("Spearman on the pushing steps: -1.00" in f.evidence) == split
+    assert any(p.name == "loss_split.png" for p in f.figures) == split
+
+
 @pytest.mark.parametrize("shared_falls, verdict", [(True, "holds"), (False, "does not"), (None, "not run")])
 def test_memory_loss_verdict_reads_the_shared_pivots_not_the_own_curves(tmp_path, shared_falls, verdict):
     """Fig. 5.5: each model's own curve is scored where its N allows, so its best loss (here rising with N) is not
