@@ -32,6 +32,8 @@ from warp_assembly.tasks.base import AssemblyTask
 THESIS_FIXED_STARTS = {"toy_brick": (0.035, 0.0, 0.010, 1.0, 0.0, 0.0, 0.0)}
 # a stream id mixed into the seed of held-out starts, so they never coincide with training starts
 HELDOUT_STREAM = 0x5E1D
+#: a live frame counts as let go when its force and torque are both below this fraction of the task's bounds
+LET_GO_FRACTION = 0.01
 
 
 class Policy(Protocol):
@@ -50,7 +52,10 @@ class WrenchStats:
 
     sum_sq: (n, 6) Σ f_h² of the applied (clipped) wrench [N², N² m²]; frames: (n,) live frames;
     change_sq: (n, 6) Σ (f_h(t) − f_h(t − dt))² over live instants ``dt`` apart; changes: (n,) their count;
-    clipped: (n,) live frames whose force or torque the teach-device bound clipped.
+    clipped: (n,) live frames whose force or torque the teach-device bound clipped;
+    let_go: (n,) live frames with the hand off the device: force and torque both below :data:`LET_GO_FRACTION`
+    of the task's bounds (a person's pause gives exactly zero, a pushing hand's tremor never comes this close);
+    let_go_spells: (n,) how many runs of such frames began; frame_dt: s per frame.
     """
 
     sum_sq: np.ndarray
@@ -58,17 +63,23 @@ class WrenchStats:
     change_sq: np.ndarray
     changes: np.ndarray
     clipped: np.ndarray
+    let_go: np.ndarray
+    let_go_spells: np.ndarray
     dt: float
+    frame_dt: float
 
     def summary(self) -> dict:
         """Pooled over the rollouts: RMS wrench and RMS change per ``dt`` per axis, the norms of their force and
-        torque parts (N, N m; ``None`` without live frames), and the fraction of live frames clipped."""
+        torque parts (N, N m; ``None`` without live frames), the fraction of live frames clipped and let go, and how
+        long a let-go spell lasts on average (s; ``None`` without one)."""
         def rms(sq: np.ndarray, count: np.ndarray) -> np.ndarray | None:
             total = count.sum()
             return np.sqrt(sq.sum(0) / total) if total else None
 
-        frames = self.frames.sum()
-        out = {"dt_s": self.dt, "clipped_fraction": float(self.clipped.sum() / frames) if frames else None}
+        frames, spells = self.frames.sum(), self.let_go_spells.sum()
+        out = {"dt_s": self.dt, "clipped_fraction": float(self.clipped.sum() / frames) if frames else None,
+               "let_go_fraction": float(self.let_go.sum() / frames) if frames else None,
+               "let_go_mean_s": float(self.let_go.sum() / spells * self.frame_dt) if spells else None}
         for name, per_axis in (("rms", rms(self.sum_sq, self.frames)), ("change_rms", rms(self.change_sq, self.changes))):
             out[name] = None if per_axis is None else [float(v) for v in per_axis]
             out[f"{name}_force_N"] = None if per_axis is None else float(np.linalg.norm(per_axis[:3]))
@@ -210,8 +221,8 @@ def evaluate(
     curve = np.zeros((frames // curve_every + 1, n))
     W = min(record_worlds, n)
     traj = np.zeros((frames + 1, W, 7), dtype=np.float32)
-    # Σ f², live frames, Σ Δf², changes, clipped frames (the counts broadcast over the axes)
-    wrench_sums = np.zeros((5, n, 6))
+    # Σ f², live frames, Σ Δf², changes, clipped frames, let-go frames, let-go spells (counts broadcast over the axes)
+    wrench_sums = np.zeros((7, n, 6))
     t0 = time.perf_counter()
     bar = tqdm(total=n, desc="rollouts", disable=not progress)
     for lo in range(0, n, B):
@@ -223,7 +234,8 @@ def evaluate(
         policy.reset()
         f_h = torch.zeros(B, 6, device=dev)
         done_frame = torch.full((B,), -1, dtype=torch.long, device=dev)  # first success frame
-        sums = torch.zeros(5, B, 6, device=dev)
+        sums = torch.zeros(7, B, 6, device=dev)
+        was_let_go = torch.zeros(B, 1, dtype=torch.bool, device=dev)
         f_before = f_h  # the applied wrench at the last curve instant
         frozen_d = torch.zeros(B, device=dev)
         d_at = {}
@@ -245,6 +257,11 @@ def evaluate(
                 sums[4] += (live & (f_h != requested).any(dim=1, keepdim=True)).float()
             sums[0] += torch.where(live, f_h * f_h, 0.0)
             sums[1] += live.float()
+            let_go = live & ((f_h[:, :3].norm(dim=1, keepdim=True) < LET_GO_FRACTION * task.force_limit)
+                             & (f_h[:, 3:].norm(dim=1, keepdim=True) < LET_GO_FRACTION * task.torque_limit))
+            sums[5] += let_go.float()
+            sums[6] += (let_go & ~was_let_go).float()
+            was_let_go = let_go
             if k % curve_every == 0:
                 # from the second instant on: the first change is the ramp up from rest
                 changed = live & (k > curve_every)
@@ -293,7 +310,8 @@ def evaluate(
                       status=status, distance_curve=curve, curve_dt=curve_every * frame_dt, trajectory=traj,
                       frame_dt=frame_dt, wall_s=time.perf_counter() - t0, limits=limits,
                       wrench=WrenchStats(wrench_sums[0], wrench_sums[1, :, 0], wrench_sums[2], wrench_sums[3, :, 0],
-                                         wrench_sums[4, :, 0], curve_every * frame_dt))
+                                         wrench_sums[4, :, 0], wrench_sums[5, :, 0], wrench_sums[6, :, 0],
+                                         curve_every * frame_dt, frame_dt))
 
 
 

@@ -108,6 +108,27 @@ def test_wrench_statistics_measure_size_and_change_over_the_live_frames(peg):
     # flipping every 0.2 s: of the 9 changes counted in 1 s (the first, the ramp from rest, is not), 4 are 2 a
     slow = evaluate(Flip(5.0, 20), peg, starts, 1.0).wrench
     assert slow.changes[0] == 9 and slow.summary()["change_rms_force_N"] == pytest.approx(10 * (4 / 9) ** 0.5)
+    assert stats["let_go_fraction"] == 0.0 and stats["let_go_mean_s"] is None  # a pushing hand never lets go
+
+
+class LetGo(Flip):
+    """f_z = a for ``period`` frames, then let go (f_h = 0) for ``period`` frames, and again."""
+
+    def act(self, x, x_dot, f_h_prev):
+        f = super().act(x, x_dot, f_h_prev)
+        return f.clamp_min(0.0)
+
+
+def test_let_go_statistics_count_the_frames_and_spells_with_the_hand_off_the_device(peg):
+    starts = fixed_start(peg).expand(1, 7)
+    # pushing up (away from the goal) 0.2 s, off 0.2 s, for 2 s: half the frames let go, in 5 spells of 0.2 s
+    stats = evaluate(LetGo(5.0, 20), peg, starts, 2.0).wrench
+    assert stats.frames[0] == 200 and stats.let_go[0] == 100 and stats.let_go_spells[0] == 5
+    summary = stats.summary()
+    assert summary["let_go_fraction"] == pytest.approx(0.5) and summary["let_go_mean_s"] == pytest.approx(0.2)
+    # a tiny push is not a push: below 1 % of the bounds it counts as let go
+    tiny = evaluate(ConstantPush([0.005 * peg.force_limit]), peg, starts, 1.0).wrench.summary()
+    assert tiny["let_go_fraction"] == 1.0 and tiny["let_go_mean_s"] == pytest.approx(1.0)
 
 
 def test_unstable_worlds_are_failures_reported_separately(peg):
