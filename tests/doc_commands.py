@@ -40,6 +40,8 @@ CANNOT_RUN = {
     r"^python scripts/teleoperate\.py": "interactive: a SpaceMouse or key presses in a terminal, in real time",
     r"^python scripts/replay\.py (?!--dataset)": "opens the Rerun viewer on a recording",
     r"submitit_slurm": "needs a Slurm cluster",
+    r"teachers\.experience_from=outputs/reproduce/": "reads the people of a reproduction's scripted operators "
+                                                     "(outputs/reproduce/<size>/data), which the fixtures do not record",
     r"^python -m warp_assembly\.assets\.make_meshes": "rewrites the shipped STL files inside the package",
     r"^python scripts/export_skill\.py": "rewrites a shipped skill in skill_controller/assets (each sidecar JSON "
                                           "records the exact command that wrote it)",
@@ -169,6 +171,8 @@ def _substitute(token: str, fx: Fixtures, n: int) -> str:
         (r"outputs/train_skill/<time>", str(fx.train_run)),
         (r"multirun/sweep_[^/]+/(<time>|[\d_-]+)", str(fx.sweep)),
         (r"^dataset=.*$", f"dataset={ds}"),
+        # a reproduction's own model (outputs/reproduce/<size>/...): the fixture's instead
+        (r"^checkpoint=outputs/reproduce/\S+/checkpoint\.pt$", f"checkpoint={fx.train_run / 'checkpoint.pt'}"),
         (r"^sweep_dir=.*$", f"sweep_dir={fx.memory_sweep}"),
         (r"^sweep_dirs=.*$", f"sweep_dirs=[{fx.memory_sweep}]"),
         (r"^(data/[\w.]+\.hdf5|demos\.h5|/shared/demos\.hdf5)$", ds),
