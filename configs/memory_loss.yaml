@@ -4,7 +4,7 @@ sweep_dir: ???         # a memory sweep's folder: seed_<s>/memory_<N>/checkpoint
 seeds: ???             # the training seeds to compare, e.g. [0, 2, 3]
 memories: ???          # the memories N to compare, e.g. [1, 5, 10, 25, 50, 100]; the longest sets the shared pivots
 step: 1                # recorded steps between pivots: 1 scores every step, as the training sampler draws any step
-                       # (the loss depends on a step's phase within the stride: a coarser step picks phases)
+                       # (a coarser step scores fewer steps of a heavy-tailed loss: noisier means)
 closed_loop_s: 12.0    # [s] the carried loss (state from the demo's start, as in closed loop) is summarised over the
                        # demos' first closed_loop_s seconds: the success rates' shorter limit
 plot_s: 20.0           # [s] how far into the demos carried_loss.png reaches
