@@ -1,4 +1,4 @@
-# The held-out loss of sweeps' skills split into pushing and let-go steps (skill_model/shared_samples.py):
+# The held-out loss of sweeps' skills split into pushing and let-go steps (skill_model/loss_split.py):
 #   python scripts/loss_split.py "sweep_dirs=[outputs/sweep_k,outputs/sweep_features]"
 sweep_dirs: ???        # sweep folders laid out seed_<s>/<model>/checkpoint.pt (eval_skill.py --multirun --config-name sweep/<name>)
 step: 1                # recorded steps between pivots: 1 scores every step, as the training sampler draws any step

@@ -5,8 +5,9 @@
 The simulated people let go of the device now and then, and the recorded wrench is then exactly zero (about an
 eighth of the held-out steps). A mixture scores those labels near its σ floor, tens of nats below a pushing
 step, so the training curves' mean over all steps (Fig. 5.4-5.6) mixes two quantities (skill_model/loss_split.py).
-This scores every model of each sweep on the same held-out steps and reports the two kinds apart. Writes into the Hydra run folder: loss_split.csv (per model and seed: the loss over all steps, over the
-pushing ones and over the let-go ones; means over held-out demos), loss_split.png and results.json.
+This scores every model of each sweep on the same held-out steps and reports the two kinds apart. Writes into the
+Hydra run folder: loss_split.csv (per model and seed: the loss over all steps, over the pushing ones and over the
+let-go ones; means over held-out demos), loss_split.png and results.json.
 """
 
 from __future__ import annotations

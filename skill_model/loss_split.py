@@ -58,6 +58,14 @@ def _model_order(names: set[str]) -> list[str]:
         return sorted(names)
 
 
+def _demo_weighted(loss: np.ndarray, demo: np.ndarray, n_demos: int, mask: np.ndarray) -> float:
+    """Mean of ``loss (P,)`` over the pivots in ``mask``, each demo weighted alike (as the training sampler draws
+    them); a demo without such pivots is left out, and no such pivot at all gives NaN."""
+    if not mask.any():
+        return float("nan")
+    return float(demo_means(loss[mask], demo[mask], n_demos)[np.unique(demo[mask])].mean())
+
+
 def score_sweep(sweep: Path, step: int, device: str = "cpu") -> tuple[list[list], dict]:
     """Every model of ``sweep`` (``seed_<s>/<model>/checkpoint.pt``) on the same held-out steps, split by label kind.
 
@@ -90,9 +98,7 @@ def score_sweep(sweep: Path, step: int, device: str = "cpu") -> tuple[list[list]
     for key in sorted(payloads, key=lambda k: (k[1], k[0])):
         model = model_from_payload(payloads[key], device)
         loss = pivot_losses(model, memory[key], valid, pivots)
-        # demos weighted alike, as the training sampler draws them; a demo without steps of a kind is left out
-        means = {kind: float(np.nanmean(demo_means(loss[m], demo[m], len(valid))[np.unique(demo[m])]))
-                 for kind, m in masks.items()}
+        means = {kind: _demo_weighted(loss, demo, len(valid), m) for kind, m in masks.items()}
         rows.append([sweep.name, key[0], key[1], model.config.head, *(means[k] for k in KINDS)])
         per_model.setdefault(key[0], []).append(means)
         heads[key[0]] = model.config.head
@@ -104,5 +110,3 @@ def score_sweep(sweep: Path, step: int, device: str = "cpu") -> tuple[list[list]
                           "head": heads[name], "seeds": len(per_model[name])} for name in _model_order(set(per_model))},
     }
     return rows, summary
-
-
