@@ -349,6 +349,9 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                          "Q1→Q2 close to all data": "q1_q2" in rates and rates["q1_q2"].overlaps(rates["train"]),
                          "Q3→∞ the worst": "q3_inf" in rates and rates["q3_inf"].value == min(r.value for r in rates.values())}
                 _success_finding(f_sim, rates, parts, f"success within {short} on the reported mixed starts.")
+                if all("strength_1" in j.variants for j in all_jobs):  # how fast each quarter's skill is unscaled
+                    f_sim.evidence += (f" At strength 1.0, within {short}: " + _rates_text(
+                        {v: _rate(groups[v], short, "strength_1") for v in values}, "quality") + ".")
             f_sim.figures = png
             out.append(f_sim)
         elif name == "baselines":

@@ -172,8 +172,21 @@ def test_quality_and_features_verdicts(tmp_path):
         _fake_job(f, i, {"skill.features": feat, "seed": 0}, loss, rng.random(300) < rate)
     found = {x.key.split(":")[0]: x for x in check_sweeps(tmp_path, "default")}
     assert found["quality_sim"].verdict == "holds", found["quality_sim"]
+    assert "At strength 1.0" not in found["quality_sim"].evidence  # no such evaluation here
     assert found["features_loss"].verdict == "holds", found["features_loss"]
     assert found["features_sim"].verdict == "partly", found["features_sim"]  # x_dot alone never succeeds here
+
+
+def test_quality_cites_each_quarters_skill_at_strength_1_beside_its_verdict(tmp_path):
+    q = tmp_path / "5.1" / "sweep_quality_default"
+    for i, (mask, rate, unscaled) in enumerate([("q0_q1", 0.5, 0.3), ("q3_inf", 0.1, 0.0), ("train", 0.6, 0.1)]):
+        success = np.arange(100) < 100 * rate
+        _fake_job(q, i, {"train_mask": mask, "seed": 0}, 1.0, success,
+                  variants={"strength_1": np.arange(100) < 100 * unscaled})
+    f = next(x for x in check_sweeps(tmp_path, "default") if x.key == "quality_sim:default")
+    assert "quality=q0_q1: 50.0 %" in f.ours and "q0_q1: 30.0" not in f.ours  # the verdict reads the default strength
+    assert "At strength 1.0, within 12s: quality=q0_q1: 30.0 %" in f.evidence
+    assert "quality=q3_inf: 0.0 %" in f.evidence.split("At strength 1.0")[1]
 
 
 def _fake_teachers(root: Path, family: str, success: np.ndarray) -> None:
