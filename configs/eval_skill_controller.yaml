@@ -29,6 +29,8 @@ controller:
   gamma: 100.0
   mode: sample
   noise_scale: 0.5
+  window: null         # null: the skill's state carried through the trial (the thesis); W: every tick re-encodes
+                       # the last W ticks from a zero state; trained: the checkpoint's N + 1 (its training windows)
   clip_wrench: true
   belief_position_error: 2.0e-4   # m, localisation error of T_B_O (max, random direction per trial)
   belief_angle_error: 0.001745    # rad (0.1 deg)

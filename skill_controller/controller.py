@@ -32,6 +32,7 @@ from fdcc_batched.control.config import free_force_control
 from fdcc_batched.control.controller import FDCC, ControllerState
 from skill_model.model import SkillModel
 from skill_model.policy import MODES, SkillPolicy
+from skill_model.window_policy import WindowedSkillPolicy
 from warp_assembly.tasks.base import AssemblyTask
 
 from .frames import part_pose, part_twist, skill_wrench_to_base
@@ -54,6 +55,9 @@ class SkillControllerConfig:
         response_time: time constant ``tau`` (s) of FDCC's virtual dynamics towards the damped steady twist.
         gamma: end-effector dominance of the virtual model (eq. 4.7).
         mode / noise_scale: how the skill's mixture is used (:class:`~skill_model.policy.SkillPolicy`).
+        window: ``None`` carries the skill's state through the trial (the thesis); ``W`` re-encodes the last ``W``
+            skill ticks' rows from a zero state at every tick, ``N + 1`` being its training windows
+            (:class:`~skill_model.window_policy.WindowedSkillPolicy`).
         clip_wrench: bound the applied wrench to the task's teach-device limits, as in the simulator.
         belief_position_error / belief_angle_error: localisation error of ``T_B_O`` (m, rad): each world's
             belief is off by a uniformly random direction and a magnitude uniform up to these.
@@ -67,6 +71,7 @@ class SkillControllerConfig:
     gamma: float = 100.0
     mode: str = "sample"
     noise_scale: float = 0.5
+    window: int | None = None
     clip_wrench: bool = True
     belief_position_error: float = 2.0e-4
     belief_angle_error: float = math.radians(0.1)
@@ -89,6 +94,10 @@ class SkillControllerConfig:
         if inten.shape != (6,) or not np.all(np.isfinite(inten)) or np.any(inten <= 0):
             raise ValueError(f"SkillControllerConfig.intensity must be > 0, a scalar or 6 values, got {self.intensity!r}")
         object.__setattr__(self, "intensity", tuple(float(v) for v in inten))
+        if self.window is not None and (isinstance(self.window, bool) or not isinstance(self.window, int)
+                                        or self.window < 1):
+            raise ValueError(f"SkillControllerConfig.window must be None or a positive number of ticks, got "
+                             f"{self.window!r}")
         if self.mode not in MODES:
             raise ValueError(f"SkillControllerConfig.mode must be one of {MODES}, got {self.mode!r}")
         for name in ("belief_position_error", "belief_angle_error"):
@@ -203,8 +212,10 @@ class SkillController:
             raise ValueError(f"a skill rate of {rate:g} Hz is not within 5 % of a whole number of {plant.rate_hz:g} Hz "
                              f"cycles; choose skill_rate_hz = {plant.rate_hz:g} / k for an integer k")
         self.skill_rate_hz = plant.rate_hz / self.tick_cycles
-        self.policy = SkillPolicy(model, B, mode=config.mode, hold=1, strength=1.0, noise_scale=config.noise_scale,
-                                  seed=config.seed, device=self.device)
+        kwargs = dict(mode=config.mode, hold=1, strength=1.0, noise_scale=config.noise_scale, seed=config.seed,
+                      device=self.device)
+        self.policy = (SkillPolicy(model, B, **kwargs) if config.window is None
+                       else WindowedSkillPolicy(model, B, config.window, **kwargs))
         gen = torch.Generator().manual_seed(int(config.seed) + 0xB0)
         self.T_B_O_belief = (plant.T_B_O.cpu() @ belief_errors(B, config.belief_position_error,
                                                                 config.belief_angle_error, gen)).to(**kw)

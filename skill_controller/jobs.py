@@ -20,6 +20,7 @@ from skill_controller.trials import run_trials
 from skill_model import SkillPolicy
 from skill_model.checkpoint import load_skill_model
 from skill_model.evaluation import evaluate, heldout_starts
+from skill_model.window_policy import WindowedSkillPolicy, resolve_window
 from warp_assembly.tasks.library import make_task
 
 
@@ -34,7 +35,9 @@ def eval_job(cfg: DictConfig, out: Path) -> dict:
     checkpoint = Path(to_absolute_path(str(cfg.checkpoint))) if cfg.checkpoint else shipped_checkpoint(task.name)
     model = load_skill_model(checkpoint, str(cfg.device))
     cell = cell_from_dict(OmegaConf.to_container(cfg.cell), robot=cfg.robot)
-    ctl_cfg = controller_from_dict(OmegaConf.to_container(cfg.controller, resolve=True), seed=int(cfg.seed))
+    controller = OmegaConf.to_container(cfg.controller, resolve=True)
+    controller["window"] = resolve_window(controller.get("window"), checkpoint, "controller.window")
+    ctl_cfg = controller_from_dict(controller, seed=int(cfg.seed))
     starts = heldout_starts(task, int(cfg.trials), int(cfg.seed))
     result = run_trials(model, task, starts, cell, ctl_cfg, time_limit=float(cfg.time_limit), batch=int(cfg.batch),
                         device=str(cfg.device), record_worlds=int(cfg.record_worlds), threads=int(cfg.threads),
@@ -47,9 +50,11 @@ def eval_job(cfg: DictConfig, out: Path) -> dict:
         if len(intensity) != 1:
             raise ValueError("the free-part comparison needs a scalar intensity (the simulator's strength)")
         hold = max(int(round(100.0 / result.skill_rate_hz)), 1)
-        policy = SkillPolicy(model, num_worlds=min(int(cfg.batch), len(starts)), mode=ctl_cfg.mode, hold=hold,
-                             strength=intensity.pop(), noise_scale=ctl_cfg.noise_scale, seed=int(cfg.seed),
-                             device=str(cfg.device))
+        kwargs = dict(mode=ctl_cfg.mode, hold=hold, strength=intensity.pop(), noise_scale=ctl_cfg.noise_scale,
+                      seed=int(cfg.seed), device=str(cfg.device))
+        batch = min(int(cfg.batch), len(starts))
+        policy = (SkillPolicy(model, num_worlds=batch, **kwargs) if ctl_cfg.window is None
+                  else WindowedSkillPolicy(model, batch, ctl_cfg.window, **kwargs))
         free = evaluate(policy, task, starts, (float(cfg.time_limit),), device=str(cfg.device), record_worlds=0,
                         progress=bool(cfg.progress), clip_wrench=ctl_cfg.clip_wrench)
 
@@ -88,6 +93,7 @@ def eval_job(cfg: DictConfig, out: Path) -> dict:
         "trials_wall_s": result.wall_s,
         "skill_rate_hz": result.skill_rate_hz,
         "control_rate_hz": result.control_rate_hz,
+        "window": ctl_cfg.window,
         **result.extra,
         "failures": summary["failures"],
         "time_quartiles_s": summary["time_quartiles_s"],

@@ -14,7 +14,7 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.results import write_csv, write_json
-from skill_model.checkpoint import load_checkpoint, load_skill_model
+from skill_model.checkpoint import load_skill_model
 from skill_model.curves import time_to_plateau
 from skill_model.evaluation import evaluate, fixed_start, heldout_starts, plot_boxplots, plot_distance
 from skill_model.features import n_inputs, parse_features
@@ -25,7 +25,7 @@ from skill_model.policy import SkillPolicy
 from skill_model.reuse import adopt, find_trained, training_identity
 from skill_model.teachers import TeacherPolicy, recorded_people
 from skill_model.training import TrainConfig, train
-from skill_model.window_policy import WindowedSkillPolicy
+from skill_model.window_policy import WindowedSkillPolicy, resolve_window
 from warp_assembly.demos.dataset import DemoDataset, load_demos
 from warp_assembly.demos.demonstrator import DemonstratorConfig
 from warp_assembly.demos.operators import OperatorFamily
@@ -201,20 +201,8 @@ def _rollouts(cfg: DictConfig, model, task, starts: torch.Tensor, strength: floa
 
 
 def _window(cfg: DictConfig, checkpoint: Path | None) -> int | None:
-    """``cfg.eval.window`` as a number of predictions: None (the carried state), an int, or ``trained`` (the
-    checkpoint's memory N + 1, its training windows)."""
-    window = cfg.eval.get("window")
-    if window is None:
-        return None
-    if str(window) == "trained":
-        memory = (load_checkpoint(checkpoint).get("train_config") or {}).get("memory") if checkpoint else None
-        if memory is None:
-            raise ValueError(f"eval.window=trained needs the checkpoint's training memory N; {checkpoint} records none "
-                             "(give eval.window a number of predictions)")
-        return int(memory) + 1
-    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
-        raise ValueError(f"eval.window must be null, trained or a positive number of predictions; got {window!r}")
-    return window
+    """``cfg.eval.window`` as a number of predictions (:func:`skill_model.window_policy.resolve_window`)."""
+    return resolve_window(cfg.eval.get("window"), checkpoint, "eval.window")
 
 
 def _write_rollouts(result, path: Path) -> None:

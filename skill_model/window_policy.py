@@ -10,10 +10,30 @@ zero state at every prediction, which for ``W = N + 1`` is exactly a training sa
 
 from __future__ import annotations
 
+import os
+
 import torch
 
+from skill_model.checkpoint import load_checkpoint
 from skill_model.model import SkillModel
 from skill_model.policy import SkillPolicy
+
+
+def resolve_window(window, checkpoint: str | os.PathLike | None, key: str = "window") -> int | None:
+    """A configured window as a number of predictions: ``None`` (the state carried, the thesis), a positive int, or
+    ``"trained"``: the checkpoint's training memory N + 1, its training windows. ``key`` names the setting in errors.
+    """
+    if window is None:
+        return None
+    if str(window) == "trained":
+        memory = (load_checkpoint(checkpoint).get("train_config") or {}).get("memory") if checkpoint else None
+        if memory is None:
+            raise ValueError(f"{key}=trained needs the checkpoint's training memory N; {checkpoint} records none "
+                             f"(give {key} a number of predictions)")
+        return int(memory) + 1
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+        raise ValueError(f"{key} must be null, trained or a positive number of predictions; got {window!r}")
+    return window
 
 
 class WindowedSkillPolicy(SkillPolicy):

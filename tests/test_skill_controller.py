@@ -309,3 +309,18 @@ def test_default_intensity_is_the_shipped_skills_own():
             cfg = compose("eval_skill_controller", overrides=[f"task={task}"])
             ctl = controller_from_dict(OmegaConf.to_container(cfg.controller, resolve=True))
             assert ctl.intensity == (expected,) * 6, task
+
+
+def test_windowed_controller_equals_the_carried_one_while_the_window_holds_the_whole_trial(toy, shipped):
+    """A window longer than the trial's ticks sees the whole history from a zero state, as the carried state does
+    (the shipped skill is padded: both start with its rest rows); a short window gives another skill."""
+    starts = toy.sample_start_poses(2, torch.Generator().manual_seed(7))
+    cell = CellConfig(sensor=QUIET)
+    base = SkillControllerConfig(mode="mean", belief_position_error=0.0, belief_angle_error=0.0, intensity=2.0)
+    run = lambda cfg: run_trials(shipped, toy, starts, cell, cfg, time_limit=0.6, batch=2,  # noqa: E731
+                                 record_worlds=2, threads=1).trace["f_h"]
+    carried, long, short = run(base), run(replace(base, window=50)), run(replace(base, window=1))
+    np.testing.assert_allclose(long, carried, rtol=1e-4, atol=1e-4)  # 6 ticks in 0.6 s; float32 re-encoding
+    assert np.abs(short - carried).max() > 1e-2
+    with pytest.raises(ValueError, match="window"):
+        SkillControllerConfig(window=0)
