@@ -19,7 +19,7 @@ from skill_model.model import SkillModel
 from skill_model.policy import SkillPolicy
 
 
-def resolve_window(window, checkpoint: str | os.PathLike | None, key: str = "window") -> int | None:
+def resolve_window(window: int | str | None, checkpoint: str | os.PathLike | None, key: str = "window") -> int | None:
     """A configured window as a number of predictions: ``None`` (the state carried, the thesis), a positive int, or
     ``"trained"``: the checkpoint's training memory N + 1, its training windows. ``key`` names the setting in errors.
     """
