@@ -377,20 +377,33 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
 
 
 def _force_change_text(root: Path, family: str, groups: dict[str, list[SweepJob]]) -> str:
-    """How much the applied force changes every 0.1 s (RMS, median over seeds) per setting and for the teachers on
-    the same starts; empty unless every job recorded it."""
-    def change(wrenches: list) -> float | None:
-        values = [w.get("change_rms_force_N") for w in wrenches]
+    """How much the applied force changes every 0.1 s (RMS), and how much of the time and for how long the skill lets
+    go (``let_go_fraction``, ``let_go_mean_s``), medians over seeds, per setting and for the teachers on the same
+    starts; each part empty unless every job recorded it."""
+    teacher_wrenches = [(_json(p) or {}).get("wrench") or {} for p in
+                        sorted((root / "5.1" / f"teachers_{family}").glob("seed_*/results.json"))]
+
+    def median(wrenches: list, key: str) -> float | None:
+        values = [w.get(key) for w in wrenches]
         return float(np.median(values)) if values and None not in values else None
 
-    per_value = {v: change([j.wrench or {} for j in jobs]) for v, jobs in groups.items()}
-    if not per_value or None in per_value.values():
-        return ""
-    dt = next(j.wrench["dt_s"] for jobs in groups.values() for j in jobs)
-    teachers = change([(_json(p) or {}).get("wrench") or {} for p in
-                       sorted((root / "5.1" / f"teachers_{family}").glob("seed_*/results.json"))])
-    return (f"Applied force, RMS change per {dt:g} s: " + ", ".join(f"{v}: {c:.1f} N" for v, c in per_value.items())
-            + ("" if teachers is None else f"; teachers {teachers:.1f} N") + ".")
+    def per_setting(key: str) -> tuple[dict, float | None] | None:
+        values = {v: median([j.wrench or {} for j in jobs], key) for v, jobs in groups.items()}
+        return None if not values or None in values.values() else (values, median(teacher_wrenches, key))
+
+    out = []
+    change = per_setting("change_rms_force_N")
+    if change:
+        dt = next(j.wrench["dt_s"] for jobs in groups.values() for j in jobs)
+        out.append(f"Applied force, RMS change per {dt:g} s: " + ", ".join(f"{v}: {c:.1f} N" for v, c in change[0].items())
+                   + ("" if change[1] is None else f"; teachers {change[1]:.1f} N") + ".")
+    share, spell = per_setting("let_go_fraction"), per_setting("let_go_mean_s")
+    if share and spell:
+        out.append("Let go, share of live frames (mean spell): " + ", ".join(
+            f"{v}: {100 * share[0][v]:.1f} % ({spell[0][v]:.2f} s)" for v in share[0])
+            + ("" if share[1] is None or spell[1] is None else f"; teachers {100 * share[1]:.1f} % ({spell[1]:.2f} s)")
+            + ".")
+    return " ".join(out)
 
 
 def _decoded(root: Path, family: str) -> dict[str, list[SweepJob]]:

@@ -151,7 +151,7 @@ def test_decoding_verdict_compares_each_k_both_ways(tmp_path, k4_least_squares, 
     squares (the decoding job, ``+k`` overrides, no training); the k = 1 finding cites the latter."""
     for i, (k, loss, sampled, lse) in enumerate([(1, 4.0, 0.6, 0.15), (4, 1.0, 0.6, k4_least_squares)]):
         _fake_job(tmp_path / "5.1" / "sweep_k_default", i, {"skill.k": k, "seed": 0}, loss, np.arange(300) < 300 * sampled,
-                  wrench={"dt_s": 0.1, "change_rms_force_N": 15.0 / k})
+                  wrench={"dt_s": 0.1, "change_rms_force_N": 15.0 / k, "let_go_fraction": 0.1 / k, "let_go_mean_s": 0.2})
         _fake_job(tmp_path / "5.1" / "decoding_default", i, {"+k": k, "seed": 0}, None, np.arange(300) < 300 * lse)
     found = {f.key.split(":")[0]: f for f in check_sweeps(tmp_path, "default")}
     f = found["decoding"]
@@ -159,6 +159,19 @@ def test_decoding_verdict_compares_each_k_both_ways(tmp_path, k4_least_squares, 
     assert "k=1: sampled 60.0 %" in f.ours and "least squares 15.0 %" in f.ours and f.figures[0].is_file()
     assert "Decoded by least squares" in found["k_sim"].evidence and "k=1: 15.0 %" in found["k_sim"].evidence
     assert "RMS change per 0.1 s: 1: 15.0 N, 4: 3.8 N." in found["k_sim"].evidence  # no teachers' job here
+    assert "Let go, share of live frames (mean spell): 1: 10.0 % (0.20 s), 4: 2.5 % (0.20 s)." in found["k_sim"].evidence
+
+
+def test_k_sim_cites_how_the_skills_and_their_teachers_push_and_let_go(tmp_path):
+    for i, k in enumerate((1, 4)):
+        _fake_job(tmp_path / "5.1" / "sweep_k_default", i, {"skill.k": k, "seed": 0}, 1.0, np.arange(100) < 50,
+                  wrench={"dt_s": 0.1, "change_rms_force_N": 10.0, "let_go_fraction": 0.05 * k, "let_go_mean_s": 0.25})
+    _fake_teachers(tmp_path, "default", np.arange(100) < 70)
+    (tmp_path / "5.1" / "teachers_default" / "seed_0" / "results.json").write_text(json.dumps({"wrench": {
+        "dt_s": 0.1, "change_rms_force_N": 4.4, "let_go_fraction": 0.102, "let_go_mean_s": 0.57}}))
+    f = next(x for x in check_sweeps(tmp_path, "default") if x.key == "k_sim:default")
+    assert "1: 10.0 N, 4: 10.0 N; teachers 4.4 N." in f.evidence
+    assert "1: 5.0 % (0.25 s), 4: 20.0 % (0.25 s); teachers 10.2 % (0.57 s)." in f.evidence
 
 
 def test_quality_and_features_verdicts(tmp_path):
