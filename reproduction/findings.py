@@ -259,9 +259,9 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
                     if any(j.variants.get("fixed") for j in all_jobs):
                         f_sim.evidence += " Fixed start: " + _rates_text(
                             {v: _rate(groups[v], short, "fixed") for v in values}, "k") + "."
-                    jerk = _force_change_text(root, family, {v: groups[v] for v in values})
-                    if jerk:
-                        f_sim.evidence += " " + jerk
+                    pushing = _how_they_push_text(root, family, {v: groups[v] for v in values})
+                    if pushing:
+                        f_sim.evidence += " " + pushing
                     lse = _decoded(root, family)
                     if lse:
                         f_sim.evidence += (" Decoded by least squares instead of sampled (the decoding finding), "
@@ -376,7 +376,7 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
     return out
 
 
-def _force_change_text(root: Path, family: str, groups: dict[str, list[SweepJob]]) -> str:
+def _how_they_push_text(root: Path, family: str, groups: dict[str, list[SweepJob]]) -> str:
     """How much the applied force changes every 0.1 s (RMS), and how much of the time and for how long the skill lets
     go (``let_go_fraction``, ``let_go_mean_s``), medians over seeds, per setting and for the teachers on the same
     starts; each part empty unless every job recorded it."""
