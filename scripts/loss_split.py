@@ -1,6 +1,6 @@
 """The held-out loss of a sweep's skills, split into the steps where the person pushes and where they let go.
 
-    python scripts/loss_split.py "sweep_dirs=[outputs/sweep_k,outputs/sweep_features]"
+    python scripts/loss_split.py "sweep_dirs=[outputs/reproduce/full/5.1/sweep_k_default,outputs/reproduce/full/5.1/sweep_features_default]"
 
 The simulated people let go of the device now and then, and the recorded wrench is then exactly zero (about an
 eighth of the held-out steps). A mixture scores those labels near its σ floor, tens of nats below a pushing
