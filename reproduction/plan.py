@@ -121,15 +121,16 @@ class SeededMultirun(Job):
 
     def model_seconds(self) -> list[float]:
         """Seconds each finished model took to train and evaluate, from its ``results.json`` (training unless it
-        was copied from another sweep's identical model, the reported evaluation and every variant; start-up not
-        counted). Unlike the runner's record this survives a killed run."""
+        was copied from another sweep's identical model, the reported evaluation and every variant unless they were
+        copied with it; start-up not counted). Unlike the runner's record this survives a killed run."""
         out = []
         for model in self.finished_models():
             r = json.loads((model / "results.json").read_text())
             train = r.get("train") or {}
             trained_s = 0.0 if train.get("reused_from") else float(train.get("wall_s", 0.0))
-            out.append(trained_s + float(r.get("wall_s", 0.0))
-                       + sum(float(v.get("wall_s", 0.0)) for v in (r.get("variants") or {}).values()))
+            evaluated_s = 0.0 if r.get("evaluation_reused_from") else (
+                float(r.get("wall_s", 0.0)) + sum(float(v.get("wall_s", 0.0)) for v in (r.get("variants") or {}).values()))
+            out.append(trained_s + evaluated_s)
         return out
 
     def command(self) -> list[str]:

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import torch
@@ -22,7 +23,7 @@ from skill_model.model import ModelConfig
 from skill_model.params import budget_for_k, count_parameters, units_for_budget
 from skill_model.plateaus import first_passage, write_distance_curves
 from skill_model.policy import SkillPolicy
-from skill_model.reuse import adopt, find_trained, training_identity
+from skill_model.reuse import adopt, evaluation_settings, find_trained, take_over_evaluation, training_identity
 from skill_model.teachers import TeacherPolicy, recorded_people
 from skill_model.training import TrainConfig, train
 from skill_model.window_policy import WindowedSkillPolicy, resolve_window
@@ -127,6 +128,8 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
             folder, record = found
             adopt(folder, out_dir, int(record["iterations"]))
             reused_from = folder.relative_to(root).as_posix()  # the same on every machine (the archive keeps it)
+    elif cfg.get("reuse_trained"):
+        reused_from = _taken_over_before(out_dir, identity)
     # a taken-over checkpoint is finished: resuming it checks its configs against ours and trains nothing
     result = train(model_cfg, train_demos, valid_demos, train_cfg, out_dir,
                    resume=bool(cfg.resume) or reused_from is not None, progress=bool(cfg.progress))
@@ -159,6 +162,16 @@ def train_job(cfg: DictConfig, out_dir: Path) -> dict:
         "identity": identity,
         "reused_from": reused_from,
     }
+
+
+def _taken_over_before(out_dir: Path, identity: str) -> str | None:
+    """Where the checkpoint in ``out_dir`` was copied from by an earlier run of this job (killed before its
+    evaluation finished), as its ``train_results.json`` records for the same training identity; else None."""
+    try:
+        earlier = json.loads((out_dir / "train_results.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return earlier.get("reused_from") if isinstance(earlier, dict) and earlier.get("identity") == identity else None
 
 
 def _starts(task, kind: str, n: int, seed: int) -> torch.Tensor:
@@ -218,7 +231,9 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
     times, :func:`skill_model.plateaus.first_passage`) into ``out_dir``. Each entry of
     ``cfg.eval.variants`` (``{name, starts, rollouts, strength}``, any but ``name`` optional) evaluates the
     same model once more, e.g. from the thesis' fixed start or at strength 1.0: rollouts_<name>.csv and
-    ``results["variants"][name]``.
+    ``results["variants"][name]``. ``results["evaluation"]`` records the settings the rollouts depend on
+    (:func:`skill_model.reuse.evaluation_settings`); a model copied from another sweep (``reuse_trained``) that was
+    evaluated there under the same settings has that evaluation copied (``evaluation_reused_from``), not run again.
     """
     torch.set_num_threads(int(cfg.threads))
     policy_kind = str(cfg.get("policy", "skill"))
@@ -236,6 +251,14 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         checkpoint = Path(train_results["checkpoint"])
     else:
         checkpoint = Path(to_absolute_path(str(cfg.checkpoint)))
+    settings = evaluation_settings(cfg)
+    if train_results is not None and train_results["reused_from"] is not None:
+        # the model another sweep evaluated already under the same settings: its rollouts, bit for bit
+        src = Path(to_absolute_path(str(cfg.reuse_trained))) / train_results["reused_from"]
+        taken = take_over_evaluation(src, out_dir, settings, train_results["identity"])
+        if taken is not None:
+            return {**taken, "checkpoint": str(checkpoint), "train": train_results,
+                    "evaluation_reused_from": train_results["reused_from"]}
     if checkpoint is not None:
         if not checkpoint.is_file():
             raise FileNotFoundError(f"checkpoint {checkpoint} does not exist (pass the checkpoint.pt of a train_skill run)")
@@ -290,6 +313,8 @@ def eval_job(cfg: DictConfig, out_dir: Path) -> dict:
         "wrench": result.wrench.summary(),
         "variants": variants,
         "train": train_results,
+        "evaluation": settings,
+        "evaluation_reused_from": None,
         "rollouts_csv": str(out_dir / "rollouts.csv"),
         "boxplot_png": str(out_dir / "boxplot.png"),
         "distance_png": str(out_dir / "distance.png"),

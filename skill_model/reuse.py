@@ -6,6 +6,8 @@ Several section-5.1 sweeps hold the same model: the k sweep's k = 4 (N = 25) is 
 operator family. Training is deterministic (every random stream is seeded, :func:`skill_model.training.train`),
 so a run whose :func:`training_identity` equals a finished one's would reproduce its checkpoint bit for bit;
 ``train_job`` with ``reuse_trained=FOLDER`` copies that checkpoint instead (:func:`adopt`) and records where from.
+The closed-loop evaluation is seeded too: the same model under the same :func:`evaluation_settings` gives the same
+rollouts to the bit, so ``eval_job`` copies the source's evaluation as well (:func:`take_over_evaluation`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+from omegaconf import DictConfig, OmegaConf
 
 from skill_model.checkpoint import load_checkpoint
 from skill_model.features import DemoLike
@@ -29,6 +32,11 @@ from skill_model.training import TrainConfig
 TRAINED_FILES = ("curve.csv", "curve.png", "checkpoint.pt")
 #: the files that record a finished training run's identity (a sweep model's, a ``train_skill.py`` run's)
 RECORDS = ("train_results.json", "results.json")
+#: the keys of an eval_skill config that a skill's closed-loop result depends on besides the model itself
+EVALUATION_KEYS = ("task", "eval", "seed", "device", "threads")
+#: raise it when the evaluation changes what it measures or records for the same settings: an evaluation recorded
+#: under another format is run again, not copied
+EVALUATION_FORMAT = 1
 
 
 def training_identity(model_config: ModelConfig, train_config: TrainConfig, train_demos: Sequence[DemoLike],
@@ -88,3 +96,52 @@ def adopt(src: str | os.PathLike, out_dir: str | os.PathLike, iterations: int) -
             raise RuntimeError(f"{src / name} is not at iteration {iterations} as its record says: a run still "
                                "training there cannot be taken over")
         os.replace(tmp, out_dir / name)
+
+
+def evaluation_settings(cfg: DictConfig) -> dict:
+    """What a skill's closed-loop evaluation depends on besides the model: ``cfg``'s :data:`EVALUATION_KEYS`
+    (resolved) and the :data:`EVALUATION_FORMAT`. ``results.json`` records it as ``"evaluation"``."""
+    return {"format": EVALUATION_FORMAT,
+            **{k: OmegaConf.to_container(cfg[k], resolve=True) if OmegaConf.is_config(cfg[k]) else cfg[k]
+               for k in EVALUATION_KEYS}}
+
+
+def take_over_evaluation(src: str | os.PathLike, out_dir: str | os.PathLike, settings: dict,
+                         identity: str) -> dict | None:
+    """Copy the evaluation in ``src`` (a model folder whose checkpoint ``out_dir`` took over, :func:`adopt`) into
+    ``out_dir`` when it was made under the same ``settings`` (:func:`evaluation_settings`) of a model with the same
+    training ``identity``: every file its ``results.json`` names in its folder, each atomically; returns that record
+    with its paths moved to ``out_dir`` (the caller sets its own ``train`` and writes it), or None (nothing copied)
+    when there is no such evaluation there.
+    """
+    src, out_dir = Path(src), Path(out_dir)
+    try:
+        record = json.loads((src / "results.json").read_text())
+    except (OSError, ValueError):
+        return None  # not evaluated (results.json is written last, atomically)
+    if not (isinstance(record, dict) and "success_rate" in record and record.get("evaluation") == settings
+            and (record.get("train") or {}).get("identity") == identity):
+        return None
+    # the folder the paths were recorded in: the folder may have moved since, so files are found by name in src
+    recorded = str(Path(record["rollouts_csv"]).parent) + os.sep
+    names = []
+
+    def moved(value):
+        if isinstance(value, dict):
+            return {k: moved(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [moved(v) for v in value]
+        if isinstance(value, str) and value.startswith(recorded):
+            names.append(value[len(recorded):])
+            return str(out_dir / names[-1])
+        return value
+
+    taken = moved({k: v for k, v in record.items() if k not in ("train", "checkpoint")})
+    if not all((src / name).is_file() for name in names):
+        return None  # a file lost since (say, a model's figures, which the results archive does not keep)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        tmp = out_dir / f".{name}.adopting"
+        shutil.copy2(src / name, tmp)
+        os.replace(tmp, out_dir / name)
+    return taken

@@ -532,6 +532,10 @@ def test_model_time_is_read_from_the_models_files_and_survives_a_killed_run(tmp_
     (sweep.job_dir(0, "k_4") / "results.json").write_text(json.dumps(  # copied from another sweep: evaluated only
         {"success_rate": 0.5, "train": {"wall_s": 300.0, "reused_from": "sweep_x/seed_0/x_4"}, "wall_s": 20.0}))
     assert sweep.model_seconds() == [125.0, 20.0]
+    (sweep.job_dir(0, "k_4") / "results.json").write_text(json.dumps(  # and its evaluation with it: no time
+        {"success_rate": 0.5, "train": {"wall_s": 300.0, "reused_from": "sweep_x/seed_0/x_4"}, "wall_s": 20.0,
+         "variants": {"fixed": {"wall_s": 5.0}}, "evaluation_reused_from": "sweep_x/seed_0/x_4"}))
+    assert sweep.model_seconds() == [125.0, 0.0]
     (sweep.job_dir(0, "k_4") / "results.json").write_text(json.dumps(
         {"success_rate": 0.5, "train": {"wall_s": 300.0}, "wall_s": 20.0, "variants": {"fixed": {"wall_s": 5.0}}}))
     page = write_report([], [Outcome(sweep, "pending", 0.0, tmp_path / "log")], tmp_path / "r.md", "full", {}, "cmd")

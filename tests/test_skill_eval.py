@@ -313,3 +313,53 @@ def test_teachers_can_be_the_people_of_a_recording_as_they_were(tmp_path):
     torch.testing.assert_close(teachers._agent.experience, expected.expand(8))
     with pytest.raises(ValueError, match="person ids"):
         TeacherPolicy(task, 2, OperatorFamily(), num_operators=2, recorded=(torch.tensor([2]), torch.tensor([0.0])))
+
+
+def test_a_copied_model_takes_over_its_evaluation_only_under_the_same_settings(tmp_path):
+    """reuse_trained in a sweep job: the checkpoint copied from another sweep brings its evaluation along when that
+    ran under the same settings — byte for byte what evaluating again gives — and is evaluated anew otherwise."""
+    data = tmp_path / "tiny.hdf5"
+    _tiny_dataset(data)
+    sweeps = tmp_path / "sweeps"
+
+    def job(folder, *extra):
+        return _run([ROOT / "scripts" / "eval_skill.py", "--config-name", "sweep/base", "hydra.mode=RUN",
+                     f"hydra.run.dir={folder}", f"dataset={data}", "train.batch_size=16", "train.eval_interval=5",
+                     "train.eval_samples=32", "train.memory=4", "train.iterations=5", "skill.param_budget=3000",
+                     "eval.rollouts=5", "eval.batch=5", "eval.time_limits=[0.3]", "eval.record_worlds=0",
+                     "eval.variants=[{name:s1,strength:1.0,rollouts:3}]", *extra])
+
+    first = job(sweeps / "a")
+    assert first["evaluation_reused_from"] is None and first["evaluation"]["eval"]["rollouts"] == 5
+    taken = job(sweeps / "b", f"reuse_trained={sweeps}")
+    assert taken["train"]["reused_from"] == "a" and taken["evaluation_reused_from"] == "a"
+    moved = ("train", "checkpoint", "evaluation_reused_from", "rollouts_csv", "boxplot_png", "distance_png", "variants")
+    assert {k: v for k, v in taken.items() if k not in moved} == {k: v for k, v in first.items() if k not in moved}
+    for name in ("rollouts.csv", "rollouts_s1.csv", "boxplot.png", "distance.png"):
+        assert (sweeps / "b" / name).read_bytes() == (sweeps / "a" / name).read_bytes(), name
+    assert taken["rollouts_csv"] == str(sweeps / "b" / "rollouts.csv")
+    assert taken["variants"]["s1"]["rollouts_csv"] == str(sweeps / "b" / "rollouts_s1.csv")
+    assert taken["checkpoint"] == str(sweeps / "b" / "checkpoint.pt")
+    # the premise: the same model evaluated again gives those rollouts to the byte
+    fresh = job(tmp_path / "fresh")
+    for name in ("rollouts.csv", "rollouts_s1.csv"):
+        assert (tmp_path / "fresh" / name).read_bytes() == (sweeps / "a" / name).read_bytes(), name
+    # killed after taking over the checkpoint, before results.json: the rerun still knows where it came from
+    (sweeps / "b" / "results.json").unlink()
+    (sweeps / "b" / "rollouts.csv").unlink()
+    again = job(sweeps / "b", f"reuse_trained={sweeps}")
+    assert again["train"]["reused_from"] == "a" and again["evaluation_reused_from"] == "a"
+    assert (sweeps / "b" / "rollouts.csv").read_bytes() == (sweeps / "a" / "rollouts.csv").read_bytes()
+    # other evaluation settings: the checkpoint is taken over, the evaluation runs
+    other = job(sweeps / "c", f"reuse_trained={sweeps}", "eval.rollouts=4", "eval.batch=4")
+    assert other["train"]["reused_from"] in ("a", "b") and other["evaluation_reused_from"] is None
+    assert other["rollouts"] == 4 and fresh["evaluation_reused_from"] is None
+    # a file of the source lost since (a restored archive keeps no model figures): nothing is copied
+    from skill_model.reuse import take_over_evaluation
+
+    (tmp_path / "d").mkdir()
+    assert take_over_evaluation(sweeps / "a", tmp_path / "d", first["evaluation"], first["train"]["identity"])
+    assert take_over_evaluation(sweeps / "a", tmp_path / "d", first["evaluation"], "0" * 64) is None
+    (sweeps / "a" / "distance.png").unlink()
+    assert take_over_evaluation(sweeps / "a", tmp_path / "e", first["evaluation"], first["train"]["identity"]) is None
+    assert not (tmp_path / "e").exists() or not any((tmp_path / "e").iterdir())
