@@ -1,0 +1,12 @@
+- checkpoint=/work/main/outputs/reproduce/full/5.1/sweep_k_hasty/seed_$\{seed\}/k_$\{k\}/checkpoint.pt
+- +k=32
+- threads=1
+- eval.rollouts=500
+- eval.batch=500
+- eval.time_limits=[12.0,20.0]
+- eval.record_worlds=0
+- eval.variants=[{name:fixed,starts:fixed,rollouts:30},{name:strength_1,strength:1.0}]
+- eval.mode=mean
+- progress=False
+- seed=2
+- skip_done=True

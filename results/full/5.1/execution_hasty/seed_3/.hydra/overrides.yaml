@@ -1,0 +1,11 @@
+- checkpoint=/work/main/outputs/reproduce/full/5.1/sweep_k_hasty/seed_$\{seed\}/k_4/checkpoint.pt
+- threads=1
+- eval.starts=fixed
+- eval.rollouts=30
+- eval.batch=30
+- eval.time_limits=[12.0,20.0]
+- eval.record_worlds=0
+- eval.curves=True
+- progress=False
+- seed=3
+- skip_done=True
