@@ -1,0 +1,11 @@
+- checkpoint=/work/main/outputs/reproduce/full/5.1/sweep_memory_hasty/seed_$\{seed\}/memory_$\{memory\}/checkpoint.pt
+- +memory=50
+- threads=1
+- eval.rollouts=500
+- eval.batch=500
+- eval.time_limits=[12.0,20.0]
+- eval.record_worlds=0
+- eval.window=trained
+- progress=False
+- seed=2
+- skip_done=True
