@@ -25,7 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.plotting import pyplot, save_figure
 from assembly_common.results import write_csv, write_json
-from skill_model.checkpoint import load_checkpoint, model_from_payload
+from skill_model.checkpoint import load_checkpoint, model_from_payload, trained_model_file
 from skill_model.jobs import held_out_demos
 from skill_model.shared_samples import carried_losses, demo_means, pivot_losses, shared_pivots
 
@@ -80,11 +80,12 @@ def _load_sweep(sweep: Path, seeds: list[int], memories: list[int]) -> tuple[dic
     """The sweep's checkpoints ``{(seed, N): payload}``, the held-out demos they were trained against and their
     stride; raises for a missing model, a memory other than its folder's, or models that do not compare."""
     dirs = {(s, n): sweep / f"seed_{s}" / f"memory_{n}" for s in seeds for n in memories}
-    missing = [str(d / "checkpoint.pt") for d in dirs.values() if not (d / "checkpoint.pt").is_file()]
+    files = {key: trained_model_file(d) for key, d in dirs.items()}
+    missing = [str(dirs[key] / "checkpoint.pt") for key, f in files.items() if f is None]
     if missing:
         raise FileNotFoundError(f"{len(missing)} models of the sweep are not trained, e.g. {missing[:3]}")
     valid = held_out_demos(list(dirs.values()))
-    payloads = {key: load_checkpoint(d / "checkpoint.pt") for key, d in dirs.items()}
+    payloads = {key: load_checkpoint(f) for key, f in files.items()}
     for (s, n), p in payloads.items():
         recorded = (p.get("train_config") or {}).get("memory")
         if recorded != n:

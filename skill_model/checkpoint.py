@@ -5,7 +5,8 @@ Checkpoints are untrusted input (someone else's file, a copy cut short): they ar
 never runs code from the file, and every field the model needs is checked before it is used. A file that
 is corrupt, truncated, foreign or refers to arbitrary Python objects raises :class:`CheckpointError`
 saying which. :func:`export_inference_checkpoint` writes the small inference-only form (weights,
-standardisation statistics, model config and plain metadata).
+standardisation statistics, model config and plain metadata); the results archive ships that form of every
+model it keeps (:data:`SHIPPED_NAME`, :func:`trained_model_file`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from assembly_common.atomic_io import atomic_write
+from assembly_common.atomic_io import atomic_write_bytes
 from skill_model.features import ROW_WIDTH, WRENCH_DIM
 from skill_model.model import ModelConfig, SkillModel
 from skill_model.standardise import Standardiser
@@ -29,6 +30,8 @@ FORMAT_VERSION = 1
 MODEL_KEYS = ("format_version", "model_config", "input_standardiser", "label_standardiser", "model_state")
 #: plain metadata an inference checkpoint keeps from its training checkpoint (no optimiser or RNG state)
 INFERENCE_META = ("train_config", "iteration", "wall_s")
+#: a training run's checkpoint in its folder, and the inference form the results archive keeps beside its results
+CHECKPOINT_NAME, SHIPPED_NAME = "checkpoint.pt", "skill.pt"
 
 
 class CheckpointError(ValueError):
@@ -48,8 +51,12 @@ def model_payload(model: SkillModel) -> dict[str, Any]:
 
 
 def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any]) -> Path:
-    """Write ``payload`` (see :func:`model_payload`, plus training state) atomically with ``torch.save``."""
-    return atomic_write(path, lambda tmp: torch.save(payload, tmp))
+    """Write ``payload`` (see :func:`model_payload`, plus training state) atomically with ``torch.save``.
+
+    Saved through a file object, so the archive's inner folder name does not come from the temporary file's
+    name: the same payload gives the same bytes (a copied model's shipped form is the same file in git).
+    """
+    return atomic_write_bytes(path, lambda fh: torch.save(payload, fh))
 
 
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
@@ -66,6 +73,9 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no skill checkpoint at {path}")
+    damaged = _damaged_record(path)
+    if damaged is not None:
+        raise CheckpointError(f"{path}: corrupt: the bytes of its record {damaged!r} do not match their checksum")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
@@ -87,6 +97,17 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
         ) from err
     check_payload(payload, str(path))
     return payload
+
+
+def _damaged_record(path: Path) -> str | None:
+    """The first record of the torch zip file at ``path`` whose bytes fail their CRC-32, or None; torch itself reads
+    tensor records without checking them, so flipped weights would load. A file that is no zip is left to
+    ``torch.load`` to name."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return archive.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+        return None
 
 
 def check_payload(payload: Any, where: str = "checkpoint") -> dict[str, Any]:
@@ -171,6 +192,15 @@ def export_inference_checkpoint(src: str | os.PathLike, dst: str | os.PathLike) 
     out.update({k: payload[k] for k in INFERENCE_META if k in payload})
     out["kind"] = "inference"
     return save_checkpoint(dst, out)
+
+
+def trained_model_file(folder: str | os.PathLike) -> Path | None:
+    """The checkpoint of the run in ``folder``: its training :data:`CHECKPOINT_NAME`, else the inference form
+    :data:`SHIPPED_NAME` that a results archive restored there (``reproduction.archive``), else None."""
+    for name in (CHECKPOINT_NAME, SHIPPED_NAME):
+        if (Path(folder) / name).is_file():
+            return Path(folder) / name
+    return None
 
 
 def load_skill_model(path: str | os.PathLike, device: torch.device | str = "cpu") -> SkillModel:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skill_model.checkpoint import load_checkpoint, model_from_payload
+from skill_model.checkpoint import load_checkpoint, model_from_payload, trained_model_file
 from skill_model.features import DemoLike
 from skill_model.jobs import held_out_demos
 from skill_model.shared_samples import demo_means, pivot_losses, shared_pivots
@@ -38,14 +38,15 @@ def let_go_labels(demos: Sequence[DemoLike], pivots: np.ndarray, stride: int) ->
 
 
 def _sweep_models(sweep: Path) -> dict[tuple[str, int], Path]:
-    """A sweep's job folders ``{(model, seed): folder}``, laid out ``seed_<s>/<model>/checkpoint.pt``."""
+    """A sweep's trained models ``{(model, seed): checkpoint}``, laid out ``seed_<s>/<model>/checkpoint.pt`` (or the
+    archive's ``skill.pt``, :func:`skill_model.checkpoint.trained_model_file`)."""
     found = {}
-    for checkpoint in sorted(sweep.glob("seed_*/*/checkpoint.pt")):
-        seed = re.fullmatch(r"seed_(\d+)", checkpoint.parent.parent.name)
-        if seed:
-            found[checkpoint.parent.name, int(seed.group(1))] = checkpoint.parent
+    for folder in sorted(sweep.glob("seed_*/*/")):
+        seed, checkpoint = re.fullmatch(r"seed_(\d+)", folder.parent.name), trained_model_file(folder)
+        if seed and checkpoint is not None:
+            found[folder.name, int(seed.group(1))] = checkpoint
     if not found:
-        raise FileNotFoundError(f"{sweep} holds no trained model (seed_<s>/<model>/checkpoint.pt)")
+        raise FileNotFoundError(f"{sweep} holds no trained model (seed_<s>/<model>/checkpoint.pt or skill.pt)")
     return found
 
 
@@ -81,8 +82,8 @@ def score_sweep(sweep: Path, step: int, device: str = "cpu") -> tuple[list[list]
             and its number of seeds.
     """
     models = _sweep_models(sweep)
-    valid = held_out_demos(list(models.values()))
-    payloads = {key: load_checkpoint(folder / "checkpoint.pt") for key, folder in models.items()}
+    valid = held_out_demos([checkpoint.parent for checkpoint in models.values()])
+    payloads = {key: load_checkpoint(checkpoint) for key, checkpoint in models.items()}
     strides = {p["model_config"]["stride"] for p in payloads.values()}
     if len(strides) != 1:
         raise ValueError(f"{sweep}: the models run at different strides {sorted(strides)}; pivots cannot be shared")

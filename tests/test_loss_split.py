@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from skill_model.checkpoint import load_skill_model, model_payload, save_checkpoint
+from skill_model.checkpoint import (export_inference_checkpoint, load_skill_model, model_payload, save_checkpoint,
+                                    trained_model_file)
 from skill_model.loss_split import let_go_labels, score_sweep
 from skill_model.model import ModelConfig
 from skill_model.shared_samples import demo_means, pivot_losses, shared_pivots
@@ -75,3 +76,19 @@ def test_score_sweep_splits_each_models_loss_on_the_steps_the_longest_memory_all
 def test_score_sweep_refuses_models_held_out_on_other_demos(tmp_path):
     with pytest.raises(ValueError, match="different held-out demos"):
         score_sweep(_sweep(tmp_path, valid_masks=("valid", "train")), step=1)
+
+
+def test_score_sweep_reads_the_models_a_results_archive_ships(tmp_path):
+    """A sweep restored from the results archive holds each model's inference form (skill.pt) instead of its
+    training checkpoint, and scores the same."""
+    sweep = _sweep(tmp_path)
+    rows, _ = score_sweep(sweep, step=1)
+    folder = sweep / "seed_0" / "k_2"
+    export_inference_checkpoint(folder / "checkpoint.pt", folder / "skill.pt")
+    assert trained_model_file(folder) == folder / "checkpoint.pt"  # the training checkpoint first
+    (folder / "checkpoint.pt").unlink()
+    assert trained_model_file(folder) == folder / "skill.pt"
+    assert score_sweep(sweep, step=1)[0] == rows
+    (folder / "skill.pt").unlink()
+    assert trained_model_file(folder) is None
+    assert [r[1] for r in score_sweep(sweep, step=1)[0]] == ["k_16"]

@@ -5,16 +5,24 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+import torch
 from PIL import Image
 
 from reproduction.archive import archive_job, restore
 from reproduction.plan import Job, SeededMultirun
 from reproduction.runner import RECORD_FILE, run_jobs
+from skill_model.checkpoint import load_checkpoint, load_skill_model, model_payload, save_checkpoint
+from skill_model.model import ModelConfig
+from skill_model.synthetic import synthetic_demos
+from skill_model.training import build_model
+
+_DEMOS = synthetic_demos(2, 0, 20, 20)
 
 
 def _finished_sweep(out: Path) -> SeededMultirun:
-    """A k sweep of two seeds x two values as a run leaves it: per-model results, rollouts, checkpoints, Hydra's
-    files and figures, the gathered sweep and the runner's record."""
+    """A k sweep of two seeds x two values as a run leaves it: per-model results, rollouts, (training) checkpoints,
+    Hydra's files and figures, the gathered sweep and the runner's record."""
     sweep = SeededMultirun("sweep_k_default", "5.1", "Fig. 5.4", ("x",), out / "5.1" / "sweep_k_default",
                            marker="sweep.csv", seeds=(0, 2), leaves=("k_1", "k_4"))
     for seed in sweep.seeds:
@@ -23,7 +31,8 @@ def _finished_sweep(out: Path) -> SeededMultirun:
             (d / ".hydra").mkdir(parents=True)
             (d / "results.json").write_text(json.dumps({"seed": seed, "leaf": leaf, "success_rate": 0.5}))
             (d / "rollouts.csv").write_text("start,success\n0,1\n")
-            (d / "checkpoint.pt").write_bytes(b"\0" * 1000)
+            model = build_model(ModelConfig(units=4, k=int(leaf[2:]), stride=2), _DEMOS, seed=seed)
+            save_checkpoint(d / "checkpoint.pt", {**model_payload(model), "optimiser": {"state": {}}, "iteration": 7})
             (d / ".hydra" / "overrides.yaml").write_text(f"- seed={seed}\n")
             (d / ".hydra" / "hydra.yaml").write_text("hydra: {runtime: {cwd: /somewhere/else}}\n")
             Image.new("RGB", (100, 50)).save(d / "curve.png")
@@ -40,18 +49,49 @@ def _files(root: Path) -> set[str]:
 def test_a_finished_job_is_archived_small_and_restored_as_done(tmp_path):
     out, archive, fresh = tmp_path / "out", tmp_path / "archive", tmp_path / "fresh"
     sweep = _finished_sweep(out)
-    assert archive_job(sweep, out, archive) == 15
+    assert archive_job(sweep, out, archive) == 19
     kept = _files(archive / "5.1" / "sweep_k_default")
     assert {"sweep.csv", "sweep.png", RECORD_FILE, "seed_2/k_4/results.json", "seed_2/k_4/rollouts.csv",
-            "seed_0/k_1/.hydra/overrides.yaml"} <= kept
-    assert not [f for f in kept if f.endswith((".pt", "hydra.yaml", "curve.png"))]  # bulky, machine's, per model
+            "seed_0/k_1/.hydra/overrides.yaml", "seed_0/k_1/skill.pt"} <= kept
+    assert not [f for f in kept if f.endswith(("checkpoint.pt", "hydra.yaml", "curve.png"))]  # bulky, machine's
     with Image.open(archive / "5.1" / "sweep_k_default" / "sweep.png") as im:
         assert im.width == 760
-    # another machine: the archive alone makes the sweep done there, with the same results
-    assert restore(archive, fresh) == 15 and restore(archive, fresh) == 0
+    # another machine: the archive alone makes the sweep done there, with the same results and the same models
+    assert restore(archive, fresh) == 19 and restore(archive, fresh) == 0
     moved = SeededMultirun(**{**sweep.__dict__, "out": fresh / "5.1" / "sweep_k_default"})
     assert moved.done and not moved.pending_seeds()
     assert (moved.job_dir(2, "k_4") / "results.json").read_text() == (sweep.job_dir(2, "k_4") / "results.json").read_text()
+    shipped, trained = moved.job_dir(2, "k_4") / "skill.pt", sweep.job_dir(2, "k_4") / "checkpoint.pt"
+    assert "optimiser" not in load_checkpoint(shipped) and load_checkpoint(shipped)["iteration"] == 7
+    for name, weights in load_skill_model(trained).state_dict().items():
+        torch.testing.assert_close(load_skill_model(shipped).state_dict()[name], weights, rtol=0, atol=0)
+
+
+def test_the_archive_ships_each_model_once_and_the_same_bytes_for_a_copy(tmp_path):
+    """An archive written before models were shipped gains them without being rebuilt; a model copied from another
+    folder ships the same file; a checkpoint that does not load is named, and its results are kept."""
+    out, archive = tmp_path / "out", tmp_path / "archive"
+    sweep = _finished_sweep(out)
+    archive_job(sweep, out, archive)
+    kept = archive / "5.1" / "sweep_k_default"
+    for seed in sweep.seeds:
+        (kept / f"seed_{seed}" / "k_1" / "skill.pt").unlink()
+    (kept / "sweep.csv").write_text("left as archived\n")
+    assert archive_job(sweep, out, archive) == 2  # the same record: only the two models it lacked
+    assert (kept / "sweep.csv").read_text() == "left as archived\n" and (kept / "seed_0" / "k_1" / "skill.pt").is_file()
+    copy = out / "5.1" / "sweep_features_default" / "seed_0" / "features_x"
+    copy.mkdir(parents=True)
+    (copy / "checkpoint.pt").write_bytes((sweep.job_dir(0, "k_4") / "checkpoint.pt").read_bytes())
+    (copy / "results.json").write_text(json.dumps({"success_rate": 0.5}))
+    features = SeededMultirun("sweep_features_default", "5.1", "Fig. 5.6", ("x",), copy.parents[1],
+                              marker="sweep.csv", seeds=(0,), leaves=("features_x",))
+    assert archive_job(features, out, archive) == 2  # results.json and skill.pt
+    assert (archive / copy.relative_to(out) / "skill.pt").read_bytes() == (kept / "seed_0" / "k_4" / "skill.pt").read_bytes()
+    (sweep.job_dir(2, "k_4") / "checkpoint.pt").write_bytes(b"\0" * 100)  # cut short
+    (sweep.out / RECORD_FILE).write_text(json.dumps({"commit": "bbb", "wall_s": 20.0}))
+    with pytest.warns(UserWarning, match="keeps no model for .*seed_2/k_4"):
+        assert archive_job(sweep, out, archive) == 18
+    assert (kept / "seed_2" / "k_4" / "results.json").is_file() and not (kept / "seed_2" / "k_4" / "skill.pt").exists()
 
 
 def test_the_archive_follows_the_jobs_record_and_skips_unfinished_jobs(tmp_path):
@@ -61,7 +101,7 @@ def test_the_archive_follows_the_jobs_record_and_skips_unfinished_jobs(tmp_path)
     assert archive_job(sweep, out, archive) == 0  # the same record: archived already
     (sweep.job_dir(0, "k_1") / "rollouts.csv").unlink()  # a rerun (seeds added) that no longer writes a file
     (sweep.out / RECORD_FILE).write_text(json.dumps({"commit": "bbb", "wall_s": 20.0}))
-    assert archive_job(sweep, out, archive) == 14
+    assert archive_job(sweep, out, archive) == 18
     assert "seed_0/k_1/rollouts.csv" not in _files(archive / "5.1" / "sweep_k_default")  # replaced as a whole
     assert not [p for p in (archive / "5.1").iterdir() if p.name.startswith(".")]  # no scratch folders left
     (sweep.job_dir(2, "k_4") / "results.json").unlink()  # a seed not finished: nothing is archived
@@ -104,10 +144,11 @@ def test_a_sweep_cut_off_keeps_its_evaluated_models(tmp_path):
     (sweep.out / "sweep.csv").unlink()
     (sweep.out / RECORD_FILE).unlink()
     (sweep.job_dir(2, "k_4") / "results.json").unlink()  # in training when the machine went
-    assert not sweep.done and archive_job(sweep, out, archive) == 3 * 3  # three models: results, rollouts, overrides
+    assert not sweep.done and archive_job(sweep, out, archive) == 3 * 4  # three models: results, rollouts,
+    # overrides and the model itself
     kept = _files(archive / "5.1" / "sweep_k_default")
     assert "seed_2/k_1/results.json" in kept and not [f for f in kept if f.startswith("seed_2/k_4")]
-    assert not [f for f in kept if f.endswith((".png", ".pt", "hydra.yaml"))]
+    assert not [f for f in kept if f.endswith((".png", "checkpoint.pt", "hydra.yaml"))]
     assert archive_job(sweep, out, archive) == 0  # the same models: archived already
     restore(archive, fresh)
     moved = SeededMultirun(**{**sweep.__dict__, "out": fresh / "5.1" / "sweep_k_default"})
@@ -125,7 +166,7 @@ def test_a_model_without_its_evaluation_is_not_taken_as_evaluated(tmp_path):
     (sweep.job_dir(2, "k_1") / "results.json").write_text('{"success_rate": 0.')
     assert sweep.pending_seeds() == [0, 2] and not sweep.done
     assert sweep.finished_models() == [sweep.job_dir(0, "k_1"), sweep.job_dir(2, "k_4")]
-    assert archive_job(sweep, out, archive) == 2 * 3
+    assert archive_job(sweep, out, archive) == 2 * 4
 
 
 def test_a_data_job_made_anew_must_come_out_as_archived(tmp_path):

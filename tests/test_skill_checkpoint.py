@@ -98,6 +98,15 @@ def test_corrupt_and_foreign_files(trained, tmp_path):
     corrupt.write_bytes(bytes(flipped))
     with pytest.raises(CheckpointError):
         load_skill_model(corrupt)
+    # weights flipped in place: torch would load them, the records' checksums do not match
+    weights = max(load_checkpoint(trained)["model_state"].values(), key=lambda t: t.numel()).numpy().tobytes()
+    at = trained.read_bytes().find(weights)
+    assert at > 0
+    flipped = bytearray(trained.read_bytes())
+    flipped[at + 8: at + 12] = bytes(255 - b for b in flipped[at + 8: at + 12])
+    corrupt.write_bytes(bytes(flipped))
+    with pytest.raises(CheckpointError, match="corrupt: the bytes of its record .*data/.* do not match"):
+        load_checkpoint(corrupt)
     plain = tmp_path / "plain.pkl"  # a pickle, not a torch zip file
     plain.write_bytes(pickle.dumps({"format_version": 1}))
     with pytest.raises(CheckpointError):
