@@ -24,9 +24,9 @@ sizes:
     skill: {stride: 1, param_budget: 3000, budget_exceptions: {}}
     eval: {rollouts: 3, batch: 3, time_limits: [0.2, 0.3], record_worlds: 0,
            variants: [{name: fixed, starts: fixed, rollouts: 2}, {name: strength_1, strength: 1.0}]}
-    sweeps: {k: [1, 4], memory: [1, 5], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
+    sweeps: {k: [1, 4, 16], memory: [1, 5], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
              quality: [q1_q2, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn], wrench_noise: [0.0, 2.0],
-             start_padding: [0, 25], padding_alone: [25]}
+             start_padding: [0, 25], padding_alone: [25], k_units: [4, 16]}
     studies: smoke
     experiments: smoke
     controller: {trials: 2, batch: 2, time_limit: 0.2}
@@ -67,7 +67,9 @@ sizes:
     # memory: steps of the skill's stride (10 frames): 0.1-10 s; N = 500 would need a 50 s demonstration (the longest is 46 s)
     sweeps: {k: [1, 2, 4, 8, 16, 32], memory: [1, 5, 10, 25, 50, 100], features: [x, x_dot, "x,x_dot", "x,x_dot,f_h"],
              quality: [q0_q1, q1_q2, q2_q3, q3_inf, train], baselines: [lstm_mdn, lstm_mse, mlp_mdn, gru_mdn],
-             wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25], padding_alone: [25]}
+             wrench_noise: [0.0, 1.0, 2.0], start_padding: [0, 25], padding_alone: [25], k_units: [4, 16, 32]}
+    # the k sweep at k = 4's LSTM units only where the larger k assemble worse (hasty; default: k = 16 as good as 4)
+    sweep_families_of: {k_units: [hasty]}
     studies: full
     experiments: full
     controller: {trials: 1000, batch: 1000, time_limit: 60.0}

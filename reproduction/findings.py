@@ -19,7 +19,7 @@ import csv
 import json
 import math
 from collections import defaultdict
-from collections.abc import Collection, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,6 +59,7 @@ class SweepJob:
     success: dict[str, np.ndarray]  # limit ("12s") -> (R,) bool, the reported mixed starts
     variants: dict[str, dict[str, np.ndarray]]  # variant name -> limit -> (R,) bool
     wrench: dict | None = None  # results.json's "wrench" (skill_model.evaluation.WrenchStats.summary), if recorded
+    units: int | None = None  # the trained model's LSTM (or GRU, MLP) units
 
 
 def _read_csv(path: Path) -> list[dict]:
@@ -102,7 +103,8 @@ def load_sweep(sweep_dir: Path, key: str, trained: bool = True) -> list[SweepJob
         jobs.append(SweepJob(ov.get(key, "?"), int(ov.get("seed", results.get("seed", 0)) or 0),
                              float(train["best_eval_loss"]) if train else math.nan,
                              _read_csv(d / "curve.csv") if train else [],
-                             _successes(_read_csv(d / "rollouts.csv")), variants, results.get("wrench")))
+                             _successes(_read_csv(d / "rollouts.csv")), variants, results.get("wrench"),
+                             ((train or {}).get("model") or {}).get("units")))
     return jobs
 
 
@@ -219,11 +221,14 @@ def _summary_figure(sweep_dir: Path, title: str, key: str, values: list[str], gr
     return plot_sweep_summary(title, key.split(".")[-1], values, curves, rates, sweep_dir / "summary.png")
 
 
-def check_sweeps(root: Path, family: str) -> list[Finding]:
-    """Section 5.1 (Fig. 5.4-5.7 and the baselines) for the sweeps of operator ``family``."""
+def check_sweeps(root: Path, family: str, sweeps: Collection[str] | None = None) -> list[Finding]:
+    """Section 5.1 (Fig. 5.4-5.7 and the baselines) for the sweeps of operator ``family``: those named in ``sweeps``
+    (the size's, :func:`reproduction.plan.sweep_names`; None: every one)."""
     out = []
     tag = f" ({family} operators)"
     for name, (key, figure) in SWEEPS.items():
+        if sweeps is not None and name not in sweeps:
+            continue
         sweep_dir = root / "5.1" / f"sweep_{name}_{family}"
         job = (sweep_dir.name,)
         groups = _by_value(load_sweep(sweep_dir, key)) if sweep_dir.is_dir() else {}
@@ -370,6 +375,8 @@ def check_sweeps(root: Path, family: str) -> list[Finding]:
             out.append(check_wrench_noise(root, family, values, groups, png))
         elif name == "start_padding":
             out.append(check_start_padding(root, family, values, groups, png))
+        elif name == "k_units":
+            out.append(check_k_units(root, family, groups, png))
     out.append(check_decoding(root, family))
     out.append(check_padding_with_noise(root, family))
     out.append(check_fidelity(root, family))
@@ -654,6 +661,39 @@ def check_start_padding(root: Path, family: str, values: list[str], groups: dict
     return _against_baseline_and_teachers(f, root, family, values, groups, "0", "padding")
 
 
+def check_k_units(root: Path, family: str, units: dict[str, list[SweepJob]], png: list[Path]) -> Finding:
+    """Beyond the thesis: is Fig. 5.4's fixed parameter budget, which leaves a larger head fewer LSTM units, what
+    makes the larger k worse? The k_units sweep (every k at k = 4's units) against the k sweep (each k at its
+    budget's), on the same starts, within the shorter limit."""
+    f = Finding(f"k_units:{family}", "5.1.3", "Fig. 5.4", "(ours) a larger k assembles worse than k = 4 only because "
+                "the fixed parameter budget leaves it fewer LSTM units: given k = 4's units it is as good as k = 4 and "
+                f"better than at its budget ({family} operators)", figures=png,
+                jobs=(f"sweep_k_{family}", f"sweep_k_units_{family}"))
+    budgeted = _by_value(load_sweep(root / "5.1" / f"sweep_k_{family}", "skill.k")) \
+        if (root / "5.1" / f"sweep_k_{family}").is_dir() else {}
+    larger = [k for k in _order(list(units), "skill.k") if float(k) > 4 and k in budgeted]
+    if "4" not in budgeted or not larger:
+        return f
+    short, _ = _limits([j for jobs in (*units.values(), *budgeted.values()) for j in jobs])
+    at_budget = {k: _rate(budgeted[k], short) for k in ("4", *larger)}
+    held = {k: _rate(units[k], short) for k in larger}
+
+    def n_units(jobs: list[SweepJob]) -> str:
+        return "/".join(sorted({str(j.units) for j in jobs}))
+
+    parts = {}
+    for k in larger:
+        parts[f"k = {k} at k = 4's units above k = {k} at its budget (intervals apart)"] = \
+            at_budget[k].high < held[k].low
+        parts[f"k = {k} at k = 4's units as good as k = 4"] = _reaches(held[k], at_budget["4"])
+    _success_finding(f, held, parts, f"success within {short} on the reported mixed starts, the same starts for "
+                     "both sweeps.")
+    f.ours = f"within {short}: " + "; ".join(
+        f"k={k}: {n_units(units[k])} units {held[k]}, at its budget ({n_units(budgeted[k])} units) {at_budget[k]}"
+        for k in larger) + f"; k=4 ({n_units(budgeted['4'])} units): {at_budget['4']}"
+    return f
+
+
 def check_padding_with_noise(root: Path, family: str) -> Finding:
     """Beyond the thesis: the 2 x 2 of start padding {0, 25} and wrench noise {0, 2} at strength 1.0 — does the
     recipe need both, or does one lever do the work alone? Cells from the wrench_noise (padding 0), start_padding
@@ -905,8 +945,11 @@ def withhold_unfinished(f: Finding, unfinished: Collection[str]) -> Finding:
 
 
 def all_findings(root: Path, families: Sequence[str], unfinished: Collection[str] = (),
-                 training_drained: bool = False) -> list[Finding]:
+                 training_drained: bool = False, sweeps: Mapping[str, Collection[str]] | None = None) -> list[Finding]:
     """Every finding of chapter 5 for a reproduction folder, in thesis order.
+
+    ``sweeps``: per family, the section-5.1 sweeps the size runs (:func:`reproduction.plan.sweep_names`); None:
+    every sweep, on every family.
 
     ``training_drained``: the training sessions were drained with experience in session order
     (:func:`reproduction.plan.training_session_drained`), so Fig. 5.2 reads them (:func:`check_dataset`).
@@ -917,5 +960,5 @@ def all_findings(root: Path, families: Sequence[str], unfinished: Collection[str
     out = []
     for family in families:
         out += [*check_dataset(root, family, training_drained), check_modes(root, family), check_execution(root, family),
-                *check_sweeps(root, family)]
+                *check_sweeps(root, family, None if sweeps is None else sweeps.get(family, ()))]
     return [withhold_unfinished(f, unfinished) for f in out + check_fdcc(root) + check_controllers(root)]

@@ -21,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: section-5.1 sweeps: config name, swept key, thesis figure
 SWEEPS = {
     "k": ("skill.k", "Fig. 5.4"),
+    "k_units": ("skill.k", "Fig. 5.4"),  # ours: every k at k = 4's LSTM units (configs/sweep/k_units.yaml)
     "memory": ("train.memory", "Fig. 5.5"),
     "features": ("skill.features", "Fig. 5.6"),
     "quality": ("train_mask", "Fig. 5.7"),
@@ -188,6 +189,13 @@ def training_session_drained(record: Mapping) -> bool:
     return bool(record.get("drain", True)) and bool(record.get("session_experience", True))
 
 
+def sweep_names(size: Mapping, family: str) -> list[str]:
+    """The section-5.1 sweeps ``size`` runs on operator ``family``: its ``sweeps``, in order, but those whose
+    ``sweep_families_of`` entry leaves the family out."""
+    only = size.get("sweep_families_of") or {}
+    return [name for name in size["sweeps"] if family in only.get(name, size["sweep_families"])]
+
+
 def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 2, threads: int = 1) -> list[Job]:
     """All jobs of ``size`` (one entry of ``configs/reproduce.yaml``'s ``sizes``) writing below ``out``.
 
@@ -240,8 +248,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         launch.append(f"hydra.launcher.n_jobs={n_jobs}")
     seeds = tuple(int(x) for x in size["seeds"])
     for family in size["sweep_families"]:
-        for name, values in size["sweeps"].items():
-            key, figure = SWEEPS[name]
+        for name in sweep_names(size, family):
+            values, (key, figure) = size["sweeps"][name], SWEEPS[name]
             sweep_dir = out / "5.1" / f"sweep_{name}_{family}"
             # a config group's choice, or the key's value: the job folder says what the job trained
             value = "${hydra:runtime.choices.skill}" if key == "skill" else "${" + key + "}"

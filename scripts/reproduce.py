@@ -30,7 +30,7 @@ from omegaconf import DictConfig, OmegaConf
 from assembly_common.results import write_json
 from reproduction.archive import archive_job, restore
 from reproduction.findings import all_findings
-from reproduction.plan import make_plan, training_session_drained
+from reproduction.plan import make_plan, sweep_names, training_session_drained
 from reproduction.report import write_report
 from reproduction.runner import Outcome, changed_jobs, run_jobs
 
@@ -74,7 +74,8 @@ def main(cfg: DictConfig) -> None:
             archive_job(job, out, archive)
     findings = all_findings(out, size["sweep_families"],
                             unfinished={o.job.name for o in outcomes if o.status in ("failed", "pending")},
-                            training_drained=training_session_drained(size["record"]))
+                            training_drained=training_session_drained(size["record"]),
+                            sweeps={family: sweep_names(size, family) for family in size["sweep_families"]})
     command = " ".join(["python scripts/reproduce.py", *sys.argv[1:]])
     wall = time.perf_counter() - t0
     pages = [write_report(findings, outcomes, out / "results.md", cfg.size, size, command, wall_s=wall)]

@@ -95,11 +95,14 @@ def held_out_demos(model_dirs: list[Path]) -> list:
 
 def training_inputs(cfg: DictConfig) -> tuple[ModelConfig, TrainConfig, Path, list, list]:
     """What a training run of ``cfg`` trains on: ``(model config, train config, dataset path, training demos,
-    held-out demos)`` — the model's units from its parameter budget (section 5.1.3), the demos by filter key."""
+    held-out demos)`` — the model's units from its parameter budget (section 5.1.3) at its own k, or at
+    ``skill.units_of_k``'s, the demos by filter key."""
     sk = cfg.skill
     features = parse_features(sk.features)
-    budget = budget_for_k(sk.k, sk.param_budget, {int(k): int(v) for k, v in sk.budget_exceptions.items()})
-    units = int(sk.units) if sk.units is not None else units_for_budget(budget, sk.cell, sk.head, sk.k, n_inputs(features))
+    sized_k = int(sk.k if sk.get("units_of_k") is None else sk.units_of_k)
+    budget = budget_for_k(sized_k, sk.param_budget, {int(k): int(v) for k, v in sk.budget_exceptions.items()})
+    units = int(sk.units) if sk.units is not None else units_for_budget(budget, sk.cell, sk.head, sized_k,
+                                                                        n_inputs(features))
     model_cfg = ModelConfig(cell=sk.cell, head=sk.head, units=units, k=sk.k, features=features,
                             dropout=sk.dropout, sigma_floor=sk.sigma_floor, stride=sk.stride,
                             start_padding=int(sk.start_padding))

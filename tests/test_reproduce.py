@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from reproduction.findings import all_findings, check_modes, check_sweeps, teachers_rates
-from reproduction.plan import SeededMultirun, make_plan, training_session_drained
+from reproduction.plan import SeededMultirun, make_plan, sweep_names, training_session_drained
 from reproduction.stats import bootstrap_rate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,7 +47,7 @@ def _rollouts_csv(path: Path, success: np.ndarray, limits=("12s", "20s")) -> Non
 
 
 def _fake_job(root: Path, num: int, overrides: dict, loss: float | None, success: np.ndarray, limits=("12s", "20s"),
-              variants: dict | None = None, wrench: dict | None = None):
+              variants: dict | None = None, wrench: dict | None = None, units: int | None = None):
     """A finished sweep job; ``loss=None``: an evaluation of a model trained elsewhere (no curve, ``train: null``)."""
     d = root / f"seed_{overrides.get('seed', 0)}" / str(num)
     (d / ".hydra").mkdir(parents=True)
@@ -57,7 +57,7 @@ def _fake_job(root: Path, num: int, overrides: dict, loss: float | None, success
     _rollouts_csv(d / "rollouts.csv", success, limits)
     for name, v_success in (variants or {}).items():
         _rollouts_csv(d / f"rollouts_{name}.csv", v_success, limits)
-    train = None if loss is None else {"best_eval_loss": loss}
+    train = None if loss is None else {"best_eval_loss": loss, "model": {"units": units}}
     (d / "results.json").write_text(json.dumps({"train": train, "wrench": wrench, "variants": {
         name: {"rollouts_csv": f"/elsewhere/rollouts_{name}.csv"} for name in (variants or {})}}))
 
@@ -311,9 +311,14 @@ def test_findings_name_the_plans_jobs_and_wait_for_them(tmp_path):
     sizes = yaml.safe_load((ROOT / "configs" / "reproduce.yaml").read_text())["sizes"]
     for size in ("reduced", "full"):
         names = {j.name for j in make_plan(sizes[size], tmp_path)}
-        for f in all_findings(tmp_path, sizes[size]["sweep_families"],
-                              training_drained=training_session_drained(sizes[size]["record"])):
+        families = sizes[size]["sweep_families"]
+        found = all_findings(tmp_path, families, training_drained=training_session_drained(sizes[size]["record"]),
+                             sweeps={family: sweep_names(sizes[size], family) for family in families})
+        for f in found:
             assert f.jobs and set(f.jobs) <= names, (size, f)
+        # the k sweep at k = 4's units: at the full size only where the larger k assemble worse (hasty)
+        assert [f.key for f in found if f.key.startswith("k_units")] == (["k_units:hasty"] if size == "full" else [])
+    assert [n for n in names if n.startswith("sweep_k_units")] == ["sweep_k_units_hasty"]
     q = tmp_path / "5.1" / "sweep_quality_default"
     for i, mask in enumerate(("q1_q2", "q3_inf", "train")):
         _fake_job(q, i, {"train_mask": mask, "seed": 0}, 1.0, np.arange(300) < 100 * (i + 1))
@@ -338,6 +343,23 @@ def test_padding_with_noise_is_the_two_by_two(tmp_path, padding_alone, verdict):
     f = found["padding_with_noise"]
     assert f.verdict == verdict, f
     assert "neither" in f.ours and "padding alone" in f.ours and f.figures[0].is_file()
+
+
+@pytest.mark.parametrize("held_rate, verdict", [(0.55, "holds"), (0.42, "partly"), (0.3, "does not")])
+def test_k_units_verdict_sets_each_larger_k_at_k4s_units_against_its_budget_and_k4(tmp_path, held_rate, verdict):
+    """k = 16 at k = 4's units above k = 16 at its budget (intervals apart) and as good as k = 4: holds; above its
+    budget but short of k = 4: partly; neither: does not."""
+    rng = np.random.default_rng(3)
+    for i, (k, rate, units) in enumerate(((4, 0.55, 45), (16, 0.3, 32))):
+        _fake_job(tmp_path / "5.1" / "sweep_k_default", i, {"skill.k": k, "seed": 0}, 1.0, rng.random(500) < rate,
+                  units=units)
+    for i, (k, rate) in enumerate(((4, 0.55), (16, held_rate))):
+        _fake_job(tmp_path / "5.1" / "sweep_k_units_default", i, {"skill.k": k, "seed": 0}, 1.0,
+                  rng.random(500) < rate, units=45)
+    f = {f.key: f for f in check_sweeps(tmp_path, "default", sweeps=["k", "k_units"])}["k_units:default"]
+    assert f.verdict == verdict, f
+    assert "k=16: 45 units" in f.ours and "at its budget (32 units)" in f.ours and "k=4 (45 units)" in f.ours
+    assert [f.key for f in check_sweeps(tmp_path, "default", sweeps=["k"])].count("k_units:default") == 0
 
 
 @pytest.mark.parametrize("bimodal, verdict", [(0.20, "holds"), (0.05, "does not")])
@@ -499,7 +521,7 @@ def test_sweep_runs_on_the_submitit_local_launcher(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     jobs = sorted(str(p.parent.relative_to(out / "5.1" / "sweep_k_default"))
                   for p in (out / "5.1" / "sweep_k_default").rglob("results.json"))
-    assert jobs == ["seed_0/k_1", "seed_0/k_4"]
+    assert jobs == ["seed_0/k_1", "seed_0/k_16", "seed_0/k_4"]
     assert list((out / "5.1" / "sweep_k_default").rglob("*submitit*")) or list((out / "5.1" / "sweep_k_default").rglob("*.pkl"))
 
 

@@ -126,3 +126,24 @@ def test_the_training_identity_sees_every_byte_of_the_data():
     assert training_identity(ModelConfig(), TrainConfig(), demos[:3], demos[3:], 2) != base  # another thread count
     assert training_identity(ModelConfig(k=8), TrainConfig(), demos[:3], demos[3:], 1) != base
     assert training_identity(ModelConfig(), TrainConfig(iterations=10), demos[:3], demos[3:], 1) != base
+
+
+def test_the_k_units_sweep_holds_the_lstm_at_k4s_units_and_its_k4_is_the_k_sweeps_model(tmp_path):
+    """``skill.units_of_k``: every k of configs/sweep/k_units.yaml gets the units the budget gives k = 4, so its
+    k = 4 model is the k sweep's (the same training identity: copied, not trained again)."""
+    from hydra import compose, initialize_config_dir
+
+    from skill_model.jobs import training_inputs
+    from skill_model.reuse import training_identity
+
+    data = tmp_path / "tiny.hdf5"
+    _write_tiny_dataset(data)
+    got = {}
+    with initialize_config_dir(str(ROOT / "configs"), version_base=None):
+        for sweep in ("k", "k_units"):
+            for k in (4, 16, 32):
+                model, train, _, demos, valid = training_inputs(compose(f"sweep/{sweep}", [f"dataset={data}", f"skill.k={k}"]))
+                got[sweep, k] = model.units, training_identity(model, train, demos, valid, 1)
+    assert [got["k_units", k][0] for k in (4, 16, 32)] == [got["k", 4][0]] * 3 == [45] * 3  # 15·10³ at k = 4
+    assert got["k", 16][0] < got["k", 4][0] and got["k", 32][0] < got["k", 16][0]  # the budget shrinks the LSTM
+    assert got["k_units", 4][1] == got["k", 4][1] and got["k_units", 16][1] != got["k", 16][1]

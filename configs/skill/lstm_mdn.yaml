@@ -3,6 +3,8 @@ cell: lstm             # lstm | gru | mlp (memoryless)
 head: mdn              # mdn | mse (deterministic baseline)
 k: 4                   # Gaussian kernels (section 5.1.3)
 units: null            # m; null: chosen so the model has param_budget parameters
+units_of_k: null       # null: the units this k's budget gives; K: the units the budget gives k = K (the LSTM
+                       # held fixed while the head grows: the k_units sweep, docs/skill_model.md)
 param_budget: 15000    # section 5.1.1
 budget_exceptions: {1: 50000, 2: 30000}   # Fig. 5.4: k = 1 and 2 needed bigger models; {} for none
 features: x,x_dot,f_h  # x | x_dot | x,x_dot | x,x_dot,f_h (section 5.1.5)
