@@ -24,6 +24,7 @@ skill:
   head: mdn
   k: 4
   units: null
+  units_of_k: null
   param_budget: 15000
   budget_exceptions:
     1: 50000
