@@ -1,0 +1,4 @@
+- sweep_dir=/work/main/outputs/reproduce/full/5.1/sweep_memory_hasty
+- seeds=[0,2,3]
+- memories=[1,5,10,25,50,100]
+- threads=1

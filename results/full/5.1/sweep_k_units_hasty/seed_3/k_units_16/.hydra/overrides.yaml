@@ -1,0 +1,13 @@
+- skill.k=16
+- dataset=/work/main/outputs/reproduce/full/data/demos_toy_brick_hasty.hdf5
+- threads=1
+- train.iterations=20000
+- train.patience=8
+- eval.rollouts=500
+- eval.batch=500
+- eval.time_limits=[12.0,20.0]
+- eval.record_worlds=0
+- eval.variants=[{name:fixed,starts:fixed,rollouts:30},{name:strength_1,strength:1.0}]
+- reuse_trained=/work/main/outputs/reproduce/full/5.1
+- seed=3
+- skip_done=True
