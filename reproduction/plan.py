@@ -56,7 +56,8 @@ class Job:
     file of ``products`` that later jobs read from outside ``out`` (a dataset): a folder restored from the results
     archive (:mod:`reproduction.archive`) without its dataset is run again. Run again over a marker, the keys
     ``same_on_rerun`` of the marker's JSON must come out as they were (the runner stops otherwise): the jobs
-    after it were made from the product it makes anew."""
+    after it were made from the product it makes anew. ``needs`` names the earlier jobs whose files it reads (a
+    sweep's models): the runner starts it only when they have finished, also where sweeps run side by side."""
 
     name: str
     section: str
@@ -67,6 +68,7 @@ class Job:
     products: tuple[Path, ...] = ()
     same_on_rerun: tuple[str, ...] = ()
     root: Path | None = None  # the plan's out folder (make_plan), written as <out> in the definition
+    needs: tuple[str, ...] = ()
 
     def definition(self) -> list[str]:
         """What the job computes: its arguments without the :data:`PLACEMENT` ones and with the plan's out folder
@@ -223,7 +225,8 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         job_out = out / "data" / f"analysis_{family}"
         jobs.append(Job(f"analyze_{family}", "data", "Fig. 3.9", (
             "scripts/analyze_dataset.py", f"dataset={dataset_path(out, family)}", "mask=train",
-            *_overrides("", size.get("analysis") or {}), f"hydra.run.dir={job_out}"), job_out))
+            *_overrides("", size.get("analysis") or {}), f"hydra.run.dir={job_out}"), job_out,
+            needs=(f"demos_{family}",)))
         if training_session_drained(rec):
             continue  # Fig. 5.2 reads the training session itself
         # Fig. 5.2's learning effect from the same session drained (no slow trial cut off at the end) and with each
@@ -237,7 +240,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         job_out = out / "data" / f"analysis_drained_{family}"
         jobs.append(Job(f"analyze_drained_{family}", "data", "Fig. 5.2", (
             "scripts/analyze_dataset.py", f"dataset={drained}", "mask=train", "modes_queries=0",
-            f"hydra.run.dir={job_out}"), job_out))
+            f"hydra.run.dir={job_out}"), job_out, needs=(f"demos_drained_{family}",)))
     # the size's evaluation: without its variants for the teachers, with them for every skill
     eval_plain = _overrides("eval", {k: v for k, v in size["eval"].items() if k != "variants"})
     variants = size["eval"].get("variants") or []
@@ -248,6 +251,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
         launch.append(f"hydra.launcher.n_jobs={n_jobs}")
     seeds = tuple(int(x) for x in size["seeds"])
     for family in size["sweep_families"]:
+        recorded = (f"demos_{family}",) if size["demos"].get(family) else ()  # else a dataset from elsewhere
         for name in sweep_names(size, family):
             values, (key, figure) = size["sweeps"][name], SWEEPS[name]
             sweep_dir = out / "5.1" / f"sweep_{name}_{family}"
@@ -258,7 +262,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
                 f"{key}={_sweep_values(values)}", f"threads={threads}", *sizing, *launch,
                 f"reuse_trained={out / '5.1'}", f"hydra.sweep.dir={sweep_dir}",
                 "hydra.sweep.subdir=seed_${seed}/" + f"{name}_{value}"), sweep_dir, marker="sweep.csv",
-                seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values)))
+                seeds=seeds, leaves=tuple(f"{name}_{v}" for v in values), needs=recorded))
             if name == "memory":
                 jobs.append(_windows_job(out, family, sweep_dir, values, seeds, eval_plain, threads, launch))
             if name == "k":
@@ -272,7 +276,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             "scripts/eval_skill.py", "--multirun", "policy=teachers", f"operator={family}",
             f"teachers.experience_from={dataset_path(out, family)}", f"threads={threads}",
             *eval_plain, *common,
-            f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"), job_out, seeds=seeds))
+            f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"), job_out, seeds=seeds, needs=recorded))
     if "memory" in size["sweeps"]:
         # Fig. 5.5's loss with every N scored on the same held-out samples (a model's own curve leaves out the first
         # N steps of each demo); after all the multiruns, which a cluster launcher runs side by side
@@ -281,7 +285,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             jobs.append(Job(f"memory_loss_{family}", "5.1", "Fig. 5.5", (
                 "scripts/memory_loss.py", f"sweep_dir={out / '5.1' / f'sweep_memory_{family}'}",
                 f"seeds={_hydra_value(list(seeds))}", f"memories={_hydra_value(list(size['sweeps']['memory']))}",
-                f"threads={threads}", f"hydra.run.dir={job_out}"), job_out))
+                f"threads={threads}", f"hydra.run.dir={job_out}"), job_out, needs=(f"sweep_memory_{family}",)))
     scored = [name for name in ("k", "memory", "features", "quality", "baselines") if name in size["sweeps"]]
     if scored:
         # the thesis sweeps' held-out losses split into pushing and let-go steps (f_h = 0), every model of a sweep
@@ -291,7 +295,7 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             sweeps = [str(out / "5.1" / f"sweep_{name}_{family}") for name in scored]
             jobs.append(Job(f"loss_split_{family}", "5.1", "Fig. 5.4-5.6", (
                 "scripts/loss_split.py", f"sweep_dirs={_hydra_value(sweeps)}", f"threads={threads}",
-                f"hydra.run.dir={job_out}"), job_out))
+                f"hydra.run.dir={job_out}"), job_out, needs=tuple(f"sweep_{name}_{family}" for name in scored)))
     study_suffix = "_smoke" if size["studies"] == "smoke" else ""
     for name, figure in STUDIES.items():
         job_out = out / "5.2" / name
@@ -308,7 +312,19 @@ def make_plan(size: Mapping, out: Path, launcher: str = "joblib", n_jobs: int = 
             "scripts/eval_skill_controller.py", f"task={task}", f"trials={ctl['trials']}", f"batch={ctl['batch']}",
             f"time_limit={_controller_time_limit(ctl['time_limit'], name)}", f"threads={threads}", *common,
             f"hydra.run.dir={job_out}"), job_out))
+    check_needs(jobs)
     return [replace(job, root=out) for job in jobs]
+
+
+def check_needs(jobs: Sequence[Job]) -> None:
+    """Raise ``ValueError`` unless every job's ``needs`` names a job before it in ``jobs``: the runner starts
+    jobs in this order, and a job waiting on one queued after it would wait for ever."""
+    earlier: set[str] = set()
+    for job in jobs:
+        missing = [n for n in job.needs if n not in earlier]
+        if missing:
+            raise ValueError(f"job {job.name} needs {missing}, which no job before it is")
+        earlier.add(job.name)
 
 
 def _decoding_job(out: Path, family: str, sweep_dir: Path, ks: Sequence, seeds: tuple[int, ...],
@@ -320,7 +336,7 @@ def _decoding_job(out: Path, family: str, sweep_dir: Path, ks: Sequence, seeds: 
         "scripts/eval_skill.py", "--multirun", f"checkpoint={sweep_dir}/seed_${{seed}}/k_${{k}}/checkpoint.pt",
         f"+k={_sweep_values(ks)}", f"threads={threads}", *evaluation, "eval.mode=mean", "progress=false", *launch,
         f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}/k_${k}"), job_out,
-        seeds=seeds, leaves=tuple(f"k_{k}" for k in ks))
+        seeds=seeds, leaves=tuple(f"k_{k}" for k in ks), needs=(sweep_dir.name,))
 
 
 def _windows_job(out: Path, family: str, sweep_dir: Path, memories: Sequence, seeds: tuple[int, ...],
@@ -333,7 +349,7 @@ def _windows_job(out: Path, family: str, sweep_dir: Path, memories: Sequence, se
         "scripts/eval_skill.py", "--multirun", f"checkpoint={sweep_dir}/seed_${{seed}}/memory_${{memory}}/checkpoint.pt",
         f"+memory={_sweep_values(memories)}", f"threads={threads}", *evaluation, "eval.window=trained", "progress=false",
         *launch, f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}/memory_${memory}"), job_out,
-        seeds=seeds, leaves=tuple(f"memory_{n}" for n in memories))
+        seeds=seeds, leaves=tuple(f"memory_{n}" for n in memories), needs=(sweep_dir.name,))
 
 
 def _controller_time_limit(limits, name: str) -> float:
@@ -364,4 +380,4 @@ def _execution_job(out: Path, family: str, sweep_dir: Path, seeds: tuple[int, ..
         f"threads={threads}", "eval.starts=fixed", f"eval.rollouts={rollouts}", f"eval.batch={rollouts}",
         f"eval.time_limits={_hydra_value(list(evaluation['time_limits']))}", "eval.record_worlds=0",
         "eval.curves=true", "progress=false", *launch, f"hydra.sweep.dir={job_out}", "hydra.sweep.subdir=seed_${seed}"),
-        job_out, seeds=seeds)
+        job_out, seeds=seeds, needs=(sweep_dir.name,))

@@ -19,15 +19,54 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
+def _hours(seconds: float) -> str:
+    return f"{seconds / 3600:.1f} h"
+
+
+def time_summary(outcomes: Sequence[Outcome], workers: int = 1) -> str:
+    """The size's time from its jobs' files: the model time in all, and what it comes to with ``workers`` models
+    side by side here and on a cluster with a node per model.
+
+    The jobs that train or evaluate models (seeded multiruns) count their model time (:meth:`SeededMultirun.model_seconds`);
+    the others (datasets, 5.2, 5.3, the scoring jobs), which ``reproduce.py`` runs itself one after another, their
+    recorded wall time. On a cluster a multirun takes its longest model: run one after another (the default), the
+    5.1 part is the sum of those; side by side (``parallel_sweeps``), the longest chain of a job and the jobs it
+    ``needs``."""
+    longest: dict[str, float] = {}
+    model_s, other_s, unrecorded = 0.0, 0.0, 0
+    for o in outcomes:
+        if isinstance(o.job, SeededMultirun):
+            seconds = o.job.model_seconds()
+            model_s += sum(seconds)
+            longest[o.job.name] = max(seconds, default=0.0)
+            continue
+        wall = o.record.get("wall_s", o.wall_s if o.status == "ran" else None)
+        if wall is None:
+            unrecorded += 1
+        else:
+            other_s += float(wall)
+    chain: dict[str, float] = {}
+    for o in outcomes:  # the plan's order: a job's needs come before it
+        if o.job.name in longest:
+            chain[o.job.name] = longest[o.job.name] + max((chain.get(n, 0.0) for n in o.job.needs), default=0.0)
+    return (f"Time in all, from the jobs' files: {_hours(model_s)} of model time (training and evaluation; a "
+            f"copied training or evaluation counts nothing, start-up is left out) and {_hours(other_s)} of wall "
+            f"time in the other jobs{f' ({unrecorded} of them not run yet)' if unrecorded else ''}. With {workers} "
+            f"model{'s' if workers != 1 else ''} side by side here: ≈ {_hours(other_s + model_s / workers)}. On a "
+            f"cluster with a node per model: ≈ {_hours(other_s + sum(longest.values()))} with the sweeps one after "
+            f"another, ≈ {_hours(other_s + max(chain.values(), default=0.0))} side by side (`parallel_sweeps`; there "
+            "a copy is made only where its source finished first, so the longest models may train anew).")
+
+
 def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path: Path, size: str, size_cfg: dict,
                  command: str, figures_dir: Path | None = None, wall_s: float | None = None,
-                 version: str | None = None) -> Path:
+                 version: str | None = None, workers: int = 1) -> Path:
     """Write the results page to ``path``; figures are copied to ``figures_dir`` (default: next to it), whose
     other PNGs are removed (figures of findings now withheld or gone).
 
     The page states the size it was made at, the command that regenerates it, a count of verdicts, one
-    table row per finding (thesis, ours with 95 % intervals, verdict, the rule behind it) and each job's
-    status and wall time.
+    table row per finding (thesis, ours with 95 % intervals, verdict, the rule behind it), each job's
+    status and wall time, and the size's time in all with ``workers`` models side by side (:func:`time_summary`).
     """
     path = Path(path)
     figures_dir = Path(figures_dir) if figures_dir is not None else path.parent / "figures" / "results"
@@ -91,6 +130,7 @@ def write_report(findings: Sequence[Finding], outcomes: Sequence[Outcome], path:
             model_time = f"{sum(seconds):.0f}, {max(seconds):.0f}" if seconds else "—"
         lines.append(f"| {o.job.name} | {o.job.section} | {o.status} | {models} | "
                      f"{'—' if wall is None else f'{wall:.0f}'} | {model_time} | {commits} |")
+    lines += ["", time_summary(outcomes, workers)]
     if wall_s is not None:
         lines += ["", f"This run took {wall_s:.0f} s of wall time (jobs already done are not counted again)."]
     atomic_write_text(path, "\n".join(lines) + "\n")

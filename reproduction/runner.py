@@ -7,15 +7,15 @@ import os
 import subprocess
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from itertools import groupby
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from tqdm import tqdm
 
 from assembly_common.results import write_json
-from reproduction.plan import ROOT, Job, SeededMultirun
+from reproduction.plan import ROOT, Job, SeededMultirun, check_needs
 from reproduction.version import code_version
 
 #: written into a job's folder when it finishes: the commit of the code that ran it and its wall time
@@ -73,20 +73,31 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
     Sweeps are gathered (``plot_sweep.py --limit limit_s``) after their multirun. Each job's stdout and
     stderr go to ``logs/<name>.log``. Consecutive seeded multiruns (the section-5.1 sweeps and teachers) run
     ``parallel_sweeps`` at a time: 1 here, where each multirun already fills the cores; on a cluster launcher,
-    where a multirun only waits on its array, as many as there are sweeps. ``on_progress(job)`` is called every
+    where a multirun only waits on its array, as many as there are sweeps. A job starts when the jobs it
+    ``needs`` have finished, and is not run (failed, its log says why) where one of them failed; a need that is
+    not in ``jobs`` is taken as done. ``on_progress(job)`` is called every
     ``poll_s`` seconds while a job runs and once more when it has run to done (the results archive,
     :func:`reproduction.archive.archive_job`, which keeps a sweep's models as they finish: a kill then loses
     only the models in progress). Returns one :class:`Outcome` per job, in order.
     """
     if parallel_sweeps < 1:
         raise ValueError(f"parallel_sweeps must be at least 1, got {parallel_sweeps}")
+    names = {job.name for job in jobs}  # a need outside this run (`only`) is done or none of its business
+    check_needs([replace(job, needs=tuple(n for n in job.needs if n in names)) for job in jobs])
     logs.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     version = code_version()
     outcomes = []
+    started: dict[str, Future] = {}
     bar = tqdm(total=len(jobs), desc="reproduce", unit="job", disable=not progress)
 
     def run(job: Job) -> Outcome:
+        # each need was submitted before this job, so it runs already or is ahead in the queue: no deadlock
+        failed = [n for n in job.needs if n in started and started[n].result().status == "failed"]
+        if failed:
+            log = logs / f"{job.name}.log"
+            log.write_text(f"not run: it reads the files of {', '.join(failed)}, which failed\n")
+            return Outcome(job, "failed", 0.0, log)
         bar.set_postfix_str(job.name)
         outcome = _run_job(job, logs, limit_s, env, version, on_progress, poll_s)
         if outcome.status == "ran" and on_progress is not None:
@@ -94,10 +105,13 @@ def run_jobs(jobs: Sequence[Job], logs: Path, limit_s: float, progress: bool = T
         return outcome
 
     for seeded, group in groupby(jobs, key=lambda job: isinstance(job, SeededMultirun)):
-        # threads only wait on the subprocesses; map keeps the plan's order
+        # threads only wait on the subprocesses (and a job on its needs); outcomes in the plan's order
         with ThreadPoolExecutor(parallel_sweeps if seeded else 1) as pool:
-            for outcome in pool.map(run, list(group)):
-                outcomes.append(outcome)
+            group = list(group)
+            for job in group:
+                started[job.name] = pool.submit(run, job)
+            for job in group:
+                outcomes.append(started[job.name].result())
                 bar.update()
     bar.close()
     return outcomes

@@ -78,12 +78,13 @@ def main(cfg: DictConfig) -> None:
                             sweeps={family: sweep_names(size, family) for family in size["sweep_families"]})
     command = " ".join(["python scripts/reproduce.py", *sys.argv[1:]])
     wall = time.perf_counter() - t0
-    pages = [write_report(findings, outcomes, out / "results.md", cfg.size, size, command, wall_s=wall)]
+    workers = int(cfg.n_jobs) if cfg.launcher == "joblib" else 1
+    pages = [write_report(findings, outcomes, out / "results.md", cfg.size, size, command, wall_s=wall, workers=workers)]
     if cfg.docs:
         docs = Path(to_absolute_path(str(cfg.docs)))
         page = Path(size.get("docs_page", "results.md"))
         pages.append(write_report(findings, outcomes, docs / page, cfg.size, size, command,
-                                  figures_dir=docs / "figures" / page.stem, wall_s=wall))
+                                  figures_dir=docs / "figures" / page.stem, wall_s=wall, workers=workers))
     write_json(out / "findings.json", [{**asdict(f), "figures": [str(p) for p in f.figures]} for f in findings])
     failed = [o.job.name for o in outcomes if o.status == "failed"]
     verdicts = {v: sum(f.verdict == v for f in findings) for v in sorted({f.verdict for f in findings})}

@@ -268,6 +268,7 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     assert f"teachers.experience_from={tmp_path}/data/demos_toy_brick_default.hdf5" in teachers.argv
     decoding = next(j for j in jobs if j.name == "decoding_default")  # after the models it decodes
     assert names.index("decoding_default") == names.index("sweep_k_default") + 1
+    assert decoding.needs == ("sweep_k_default",)  # with the sweeps side by side it still waits for them
     assert "eval.mode=mean" in decoding.argv and "+k=1,2,4,8,16,32" in decoding.argv
     assert f"checkpoint={tmp_path}/5.1/sweep_k_default/seed_${{seed}}/k_${{k}}/checkpoint.pt" in decoding.argv
     sweep = next(j for j in jobs if j.name == "sweep_memory_default")
@@ -296,7 +297,12 @@ def test_plan_is_resumable_and_covers_chapter_5(tmp_path):
     # Fig. 5.5's loss on shared pivots reads every model of the sweep's seeds and memories, after all multiruns
     shared = next(j for j in jobs if j.name == "memory_loss_default")
     assert f"sweep_dir={sweep.out}" in shared.argv and "seeds=[0,2,3]" in shared.argv
-    assert "memories=[1,5,10,25,50,100]" in shared.argv
+    assert "memories=[1,5,10,25,50,100]" in shared.argv and shared.needs == ("sweep_memory_default",)
+    by_name = {j.name: j for j in jobs}  # every job that reads another's files names it
+    assert by_name["windows_default"].needs == ("sweep_memory_default",)
+    assert by_name["teachers_hasty"].needs == ("demos_hasty",) == by_name["sweep_k_units_hasty"].needs
+    assert set(by_name["loss_split_hasty"].needs) == {f"sweep_{n}_hasty" for n in ("k", "memory", "features",
+                                                                                   "quality", "baselines")}
     seeded = [i for i, j in enumerate(jobs) if isinstance(j, SeededMultirun)]
     assert seeded == list(range(seeded[0], seeded[-1] + 1)) and names.index("memory_loss_default") > seeded[-1]
     (sweep.out / "sweep.csv").unlink()  # every model there, the gather lost: only the gather runs again
@@ -603,6 +609,74 @@ def test_sweeps_run_side_by_side_when_asked_and_keep_their_order(tmp_path):
     assert wall < 1.5 * 5 - 1.5, wall  # the four sweeps overlapped (one after another: >= 7.5 s)
     with pytest.raises(ValueError, match="at least 1"):
         run_jobs([first], tmp_path / "logs", limit_s=1.0, progress=False, parallel_sweeps=0)
+
+
+def test_a_job_starts_after_the_jobs_it_needs_also_side_by_side_and_not_after_a_failed_one(tmp_path):
+    """With the sweeps side by side (a cluster), a job reading a sweep's models (the decoding job) waits for that
+    sweep and no other; one whose sweep failed is not run, and says why. A need after its job is refused."""
+    from reproduction.plan import Job, SeededMultirun, check_needs
+    from reproduction.runner import run_jobs
+
+    def timed(out: Path, sleep_s: float, ok: bool = True) -> tuple[str, ...]:
+        done = f"p = pathlib.Path({str(out / 'seed_0' / 'results.json')!r}); p.parent.mkdir(parents=True); " \
+               "p.write_text(json.dumps(dict(success_rate=0.5)))" if ok else "sys.exit(3)"
+        return ("-c", f"import json, pathlib, sys, time; pathlib.Path({str(out)!r}).mkdir(parents=True, exist_ok=True); "
+                      f"pathlib.Path({str(out / 'start')!r}).write_text(repr(time.time())); time.sleep({sleep_s}); "
+                      f"pathlib.Path({str(out / 'end')!r}).write_text(repr(time.time())); {done}")
+
+    def job(name: str, sleep_s: float, needs: tuple[str, ...] = (), ok: bool = True) -> SeededMultirun:
+        return SeededMultirun(name, "5.1", "-", timed(tmp_path / name, sleep_s, ok), tmp_path / name, seeds=(0,),
+                              needs=needs)
+
+    def at(name: str, which: str) -> float:
+        return float((tmp_path / name / which).read_text())
+
+    jobs = [job("sweep_k", 2.0), job("sweep_memory", 0.5, ok=False), job("sweep_quality", 2.0),
+            job("decoding", 0.1, needs=("sweep_k",)), job("windows", 0.1, needs=("sweep_memory",))]
+    outcomes = run_jobs(jobs, tmp_path / "logs", limit_s=1.0, progress=False, parallel_sweeps=4)
+    assert [(o.job.name, o.status) for o in outcomes] == [
+        ("sweep_k", "ran"), ("sweep_memory", "failed"), ("sweep_quality", "ran"), ("decoding", "ran"),
+        ("windows", "failed")]
+    assert at("decoding", "start") >= at("sweep_k", "end")  # waited for its sweep
+    assert at("sweep_quality", "start") < at("sweep_k", "end")  # the sweeps still ran side by side
+    assert not (tmp_path / "windows").exists()
+    assert "sweep_memory, which failed" in (tmp_path / "logs" / "windows.log").read_text()
+    # a need that is not in this run (only=...) is taken as done; one after its job would wait for ever
+    assert [o.status for o in run_jobs([jobs[3]], tmp_path / "logs", 1.0, progress=False)] == ["done"]
+    with pytest.raises(ValueError, match="decoding needs \\['sweep_k'\\]"):
+        run_jobs([jobs[3], jobs[0]], tmp_path / "logs", 1.0, progress=False)
+    with pytest.raises(ValueError, match="needs"):
+        check_needs([Job("a", "data", "-", ("x",), tmp_path / "a", needs=("a",))])
+
+
+def test_the_pages_time_in_all_adds_the_model_time_and_takes_the_longest_chain_on_a_cluster(tmp_path):
+    """Here: the other jobs' wall time plus the model time over the workers; on a cluster the sum of each
+    multirun's longest model, or with the sweeps side by side the longest chain of a job and its needs."""
+    from reproduction.plan import Job, SeededMultirun
+    from reproduction.report import time_summary
+    from reproduction.runner import RECORD_FILE, Outcome, _record_run
+
+    def sweep(name: str, seconds: list[float], needs: tuple[str, ...] = ()) -> SeededMultirun:
+        job = SeededMultirun(name, "5.1", "-", ("x",), tmp_path / name, seeds=(0,),
+                             leaves=tuple(f"m{i}" for i in range(len(seconds))), needs=needs)
+        for i, s in enumerate(seconds):
+            job.job_dir(0, f"m{i}").mkdir(parents=True)
+            (job.job_dir(0, f"m{i}") / "results.json").write_text(json.dumps(
+                {"success_rate": 0.5, "train": {"wall_s": s - 600.0}, "wall_s": 600.0}))
+        return job
+
+    data = Job("demos", "data", "-", ("x",), tmp_path / "demos")
+    data.out.mkdir()
+    _record_run(data.out / RECORD_FILE, "aaa", 1800.0)
+    jobs = [data, sweep("sweep_k", [3600.0, 7200.0], ("demos",)), sweep("decoding", [1800.0], ("sweep_k",)),
+            sweep("sweep_memory", [3600.0, 5400.0], ("demos",)),
+            Job("loss_split", "5.1", "-", ("x",), tmp_path / "ls", needs=("sweep_k", "sweep_memory"))]
+    text = time_summary([Outcome(j, "done", 0.0, tmp_path / "log") for j in jobs], workers=2)
+    # 6 h of model time, 0.5 h of other jobs (one not run yet): here 0.5 + 6 / 2; one after another 0.5 + 2 +
+    # 0.5 + 1.5; side by side 0.5 + the k sweep and its decoding, 2.5 (the memory sweep takes 1.5)
+    assert "6.0 h of model time" in text and "0.5 h of wall time in the other jobs (1 of them not run yet)" in text
+    assert "here: ≈ 3.5 h" in text and "≈ 4.5 h with the sweeps one after another" in text
+    assert "≈ 3.0 h side by side" in text
 
 
 def test_code_version_is_dirty_for_code_but_not_for_the_results_archive(tmp_path):
