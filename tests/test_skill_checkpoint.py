@@ -58,23 +58,30 @@ def test_export_inference_checkpoint_is_small_and_identical(trained, tmp_path):
                           eval_samples=16), run, progress=False)
 
 
-class _Exploit:
-    """A pickle that would run code on load (here: only set a flag) under weights_only=False."""
+_HOSTILE_CALLS: list[str] = []
+
+
+def _hostile_target() -> None:
+    """What the hostile file asks the unpickler to call on load: it only records the call, so that even a
+    loader that regressed to full unpickling would run nothing but this."""
+    _HOSTILE_CALLS.append("called")
+
+
+class _Hostile:
+    """An object whose pickle names a function to call on load: the shape of a code-running checkpoint."""
 
     def __reduce__(self):
-        return (exec, ("import builtins; builtins._skill_ckpt_pwned = True",))
+        return (_hostile_target, ())
 
 
-def test_malicious_pickle_is_refused_and_runs_nothing(trained, tmp_path):
-    import builtins
-
+def test_a_file_that_would_call_code_on_load_is_refused_and_calls_nothing(trained, tmp_path):
     payload = torch.load(trained, weights_only=True)
-    payload["extra"] = _Exploit()
-    bad = tmp_path / "evil.pt"
+    payload["extra"] = _Hostile()
+    bad = tmp_path / "hostile.pt"
     torch.save(payload, bad)
-    with pytest.raises(CheckpointError, match="refused: .*Python objects other than tensors.*exec"):
+    with pytest.raises(CheckpointError, match="refused: .*Python objects other than tensors.*_hostile_target"):
         load_skill_model(bad)
-    assert not getattr(builtins, "_skill_ckpt_pwned", False)
+    assert _HOSTILE_CALLS == []
 
 
 @pytest.mark.parametrize("cut", [0.0, 0.1, 0.5, 0.9, 0.999])
