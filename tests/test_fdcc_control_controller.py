@@ -80,6 +80,33 @@ def test_accumulating_overshoots_instantaneous_does_not():
     assert abs(float(acc[-1]) - 0.05) < 2e-3  # but the damped system still settles
 
 
+@pytest.mark.parametrize("net_force", ["force", "full"])
+@pytest.mark.parametrize("fused", [True, False])
+@pytest.mark.parametrize("integration", ["instantaneous", "accumulating"])
+def test_damping_opposes_the_measured_motion(integration, fused, net_force):
+    """D (x_dot^d - x_dot) of eq. 4.1 with x_dot = J q_dot from the measured q_dot (Algorithm 1, step 3), in
+    both integration schemes: a moving robot's command with D > 0 differs from D = 0 against the motion."""
+    robot = load_robot("ur10")
+    g = torch.Generator().manual_seed(11)
+    q = robot.sample_configurations(8, g)
+    q_dot = 0.3 * (2 * torch.rand(8, robot.dof, generator=g, dtype=F64) - 1)
+    z = torch.zeros(8, 6, dtype=F64)
+    commands = []
+    for D in (0.0, 100.0):
+        cfg = ControllerConfig(D=D, K_P=0.01, dt=0.01, integration=integration, net_force=net_force,
+                               feedback="measured")
+        ctrl = FDCC(robot, cfg, fused=fused)
+        state = ctrl.initial_state(q)
+        x_d = ctrl.pose(q)  # no spring pull: only the damper acts
+        commands.append(ctrl.step(state, x_d, z, z, q, q_dot, z).q)
+    _, J, _ = ctrl.chain(q)
+    x_dot = (J @ q_dot[..., None])[..., 0]
+    dx = (J @ (commands[1] - commands[0])[..., None])[..., 0]  # what the damper adds to the commanded motion
+    assert bool((dx.norm(dim=-1) > 1e-6).all())  # D is not inert
+    cos = (dx * x_dot).sum(-1) / (dx.norm(dim=-1) * x_dot.norm(dim=-1))
+    assert bool((cos < -0.5).all()), cos  # and it opposes the measured end-effector twist
+
+
 def test_batched_equals_single_robot():
     robot = load_robot("lwa4p")
     q0, qt = _starts(robot, 5, seed=3)

@@ -178,8 +178,8 @@ class FDCC:
             qdi = torch.where(ok, q_dot, torch.zeros_like(q_dot))
         else:
             qi, qdi = state.q, state.q_dot
-        if cfg.integration == "instantaneous":
-            qdi = torch.zeros_like(qdi)
+        # x_dot = J q_dot (step 3) sees this velocity in both schemes; instantaneous integration restarts
+        # from q_dot = 0 only when it integrates (step 12, in _iterate)
         qi = torch.minimum(torch.maximum(qi, self._lo), self._hi)
         f_prev = state.f_n
         x0 = None

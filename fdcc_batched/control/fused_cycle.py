@@ -201,8 +201,6 @@ def _kernel(n: int):
                     qdi[i] = q_dot[b, i]
                 else:
                     qdi[i] = state_q_dot[b, i]
-            if prm.accumulating == 0:
-                qdi[i] = zero
             qi[i] = wp.min(wp.max(qi[i], lo[i]), hi[i])
         f_prev = wp.spatial_vectord()
         for k in range(6):
