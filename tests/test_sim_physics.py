@@ -172,3 +172,43 @@ def test_cached_cluster_masks_do_not_change_results(device):
         out.append((s.x.cpu(), s.contacts.cpu()))
     assert (out[0][1] > 0).any()
     assert torch.equal(out[0][0], out[1][0])
+
+
+def test_free_rotation_from_generic_orientations_turns_about_world_axes(device):
+    """The pose update is in the world frame: a constant torque ``tau`` about a world axis ``a`` turns a
+    free part (isotropic inertia, so ``omega`` stays along ``a``) to ``exp(theta a) q0`` whatever its start
+    ``q0``; a body-frame update would give ``q0 exp(theta a)``. ``theta`` is the sum of ``h |omega_k|`` of the
+    implicit-Euler recursion ``(I/h + d) omega' = I omega/h + tau`` from the start spin (along ``a`` too)."""
+    from scipy.spatial.transform import Rotation
+
+    task = make_task("peg_in_hole")
+    p = task.sim_params
+    I_ = p.inertia[0]
+    assert p.inertia == (I_, I_, I_)
+    axes = torch.tensor([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8], [-0.36, 0.48, 0.8]], dtype=torch.float64)
+    q0 = Rotation.from_rotvec([[0.9, 0.0, 0.0], [0.3, -1.2, 0.5], [-1.0, 0.7, 2.0]])
+    tau = torch.tensor([4.0, 5.0, 3.0], dtype=torch.float64)  # N m: about 1 rad/s at d_rot = 5
+    w0 = torch.tensor([0.0, 2.0, -1.0], dtype=torch.float64)  # rad/s, along each axis
+    B = len(axes)
+    start = free_start(B).clone()
+    xyzw = q0.as_quat()
+    start[:, 3] = torch.tensor(xyzw[:, 3])
+    start[:, 4:] = torch.tensor(xyzw[:, :3])
+    sim = AssemblySim(task, B, device=device)
+    sim.reset(start, start_twists=torch.cat([torch.zeros(B, 3, dtype=torch.float64), w0[:, None] * axes], 1).float())
+    f = torch.cat([torch.zeros(B, 3, dtype=torch.float64), tau[:, None] * axes], 1).float()
+    w, theta = w0.clone(), torch.zeros(B, dtype=torch.float64)
+    for _ in range(100):  # 1 s
+        s = sim.step(f)
+        for _ in range(p.substeps):
+            w = (I_ * w / p.dt + tau) / (I_ / p.dt + p.d_rot)
+            theta += p.dt * w
+    assert sim.unstable() == {} and (s.contacts == 0).all()
+    assert theta.min() > 0.5  # far enough round that the frames differ by much more than the tolerance
+    world = Rotation.from_rotvec((theta[:, None] * axes).numpy()) * q0
+    body = q0 * Rotation.from_rotvec((theta[:, None] * axes).numpy())
+    got = Rotation.from_quat(torch.cat([s.x[:, 4:], s.x[:, 3:4]], 1).double().cpu().numpy())
+    assert (world.inv() * got).magnitude().max() < 1e-4
+    assert ((body.inv() * world).magnitude() > 0.1).all()  # a body-frame update would be off by this much
+    torch.testing.assert_close(s.x_dot[:, 3:].double().cpu(), w[:, None] * axes, rtol=1e-4, atol=1e-6)
+    torch.testing.assert_close(s.x[:, :3].cpu(), start[:, :3], atol=1e-7, rtol=0)  # no torque moves the centre
