@@ -134,3 +134,33 @@ def test_start_sampler_is_seeded_and_collision_free():
     assert task.start_is_free(a.numpy()).all()
     assert torch.allclose(a[:, 3:].norm(dim=1), torch.ones(16), atol=1e-6)
     assert (np.abs(a[:, 0].numpy() - 0.035) <= 0.006 + 1e-6).all()
+
+
+def test_success_needs_position_orientation_and_a_stable_world(device):
+    """``success()`` on poses placed by hand (no stepping): within 0.5 mm *and* 2 deg of the goal, not flagged.
+    A part at the goal position but turned (about a generic axis, or about the peg's own axis) is no success."""
+    task = make_task("peg_in_hole")
+    prm = task.sim_params
+    assert prm.success_tolerance == pytest.approx(5e-4) and prm.success_angle == pytest.approx(math.radians(2.0))
+    axis = np.array([0.36, -0.48, 0.8])
+    turned = lambda deg: tuple(math.radians(deg) * axis)  # noqa: E731
+    cases = [  # (pose, success)
+        (pose((0.0, 0.0, 0.0)), True),
+        (pose((0.0, 0.0, 0.0), turned(1.8)), True),
+        (pose((0.0, 0.0, 0.0), turned(2.2)), False),
+        (pose((0.0, 0.0, 0.0), turned(-2.2)), False),
+        (pose((0.0, 0.0, 0.0), (0.0, 0.0, math.radians(30.0))), False),  # about the peg's own axis
+        (pose((0.0, 0.0, 0.0), (math.pi, 0.0, 0.0)), False),  # upside down at the goal
+        (pose((3e-4, -3e-4, 2e-4), turned(1.8)), True),  # 0.47 mm and 1.8 deg
+        (pose((3e-4, -3e-4, 3e-4), (0.0, 0.0, 0.0)), False),  # 0.52 mm
+        (pose((0.0, 0.0, 0.0)), False),  # flagged below
+    ]
+    flip = pose((0.0, 0.0, 0.0), turned(1.8))
+    flip[3:] = -flip[3:]  # -q: the same 1.8 deg rotation
+    cases.append((flip, True))
+    sim = AssemblySim(task, len(cases), device=device)
+    sim.reset(torch.stack([c[0] for c in cases]))
+    sim.flag([8], "speed")
+    assert sim.success().cpu().tolist() == [c[1] for c in cases]
+    torch.testing.assert_close(sim.orientation_error()[:3].cpu(), torch.tensor([0.0, math.radians(1.8), math.radians(2.2)]),
+                               atol=1e-5, rtol=0)
