@@ -8,4 +8,5 @@ Nothing here knows about the simulator, the skill or the controller; ``warp_asse
 - :mod:`assembly_common.plotting`: a headless pyplot and atomic PNG saving.
 - :mod:`assembly_common.pose`: quaternions ``[qw, qx, qy, qz]`` and poses ``[x, y, z, qw, qx, qy, qz]``.
 - :mod:`assembly_common.batch`: small batched tensor helpers (norm clipping).
+- :mod:`assembly_common.warp_runtime`: Warp started quietly (the scripts' ``verbose=true`` shows it).
 """

@@ -1,4 +1,5 @@
 # Figures of a demonstration dataset (thesis section 3.2.4, Fig. 3.8-3.12, 5.1, 5.2): scripts/analyze_dataset.py
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 dataset: ???           # path to the HDF5 file (also accepted as the first positional argument)
 mask: null             # analyse only a filter key, e.g. train or q0_q1
 max_distance: 0.04     # [m] truncate beyond this distance to the goal (thesis: 40 mm, free motion)

@@ -4,6 +4,7 @@ defaults:
   - task: toy_brick
   - operator: default  # policy=teachers: the operator family (configs/operator/)
   - _self_
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 
 checkpoint: ???        # checkpoint.pt from scripts/train_skill.py (a positional path is rewritten to this)
 policy: skill          # skill: the checkpoint | teachers: the human-like demonstrators on the same starts

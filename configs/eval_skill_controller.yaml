@@ -6,6 +6,7 @@ defaults:
   - task: toy_brick
   - cell: ${task}
   - _self_
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 
 checkpoint: null       # null: the skill shipped for the task (skill_controller/assets/<task>_skill.pt)
 robot: null            # null: the cell's robot; e.g. ur10 (125 Hz), ur10e (500 Hz)

@@ -1,4 +1,5 @@
 # Fit a contact parameter to a recorded trajectory by gradient descent through wp.Tape: scripts/fit_contact_params.py
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 seed: 0
 device: cpu              # "cuda:0" where there is one
 task_kwargs:             # peg_in_hole (the sliding case needs its flat plate top)

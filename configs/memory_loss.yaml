@@ -1,5 +1,6 @@
 # Fig. 5.5's held-out loss with every memory N scored on the same samples (skill_model/shared_samples.py):
 #   python scripts/memory_loss.py sweep_dir=PATH seeds=[0,2,3] memories=[1,5,10,25,50,100]
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 sweep_dir: ???         # a memory sweep's folder: seed_<s>/memory_<N>/checkpoint.pt (eval_skill.py --config-name sweep/memory)
 seeds: ???             # the training seeds to compare, e.g. [0, 2, 3]
 memories: ???          # the memories N to compare, e.g. [1, 5, 10, 25, 50, 100]; the longest sets the shared pivots

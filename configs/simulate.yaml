@@ -3,6 +3,7 @@ defaults:
   - task: peg_in_hole
   - sim: default
   - _self_
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 seed: 0
 num_worlds: 16
 duration_s: 8.0

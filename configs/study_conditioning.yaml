@@ -1,4 +1,5 @@
 # Fig. 5.11: median condition number (Tukey outliers excluded) of J[]: FD vs gamma, DLS vs alpha
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 robots: [ur10, lwa4p, kr16_2]
 n_configs: 1000
 seed: 0

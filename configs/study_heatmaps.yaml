@@ -1,4 +1,5 @@
 # Fig. 5.9: mean / std heat maps of the 6x6 Cartesian -> Cartesian mappings: scripts/study_heatmaps.py
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 robots: [ur10, lwa4p, kr16_2]
 n_configs: 100000          # configurations sampled uniformly in [-pi, pi] per joint
 seed: 0

@@ -1,4 +1,5 @@
 # Fig. 5.12 / 5.13: relative manipulability / instability over near-singular configurations found by PSO
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 robots: [ur10, lwa4p, kr16_2]
 n_configs: 1000            # one swarm per configuration
 seed: 0

@@ -1,4 +1,5 @@
 # Fig. 5.10 / 2.5: sigma_min / sigma_max along a joint-space line between two singular configurations
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 robots: [ur10, lwa4p, kr16_2]
 steps: 1000                # samples along the whole path
 overshoot: 0.15            # fraction of the path continued beyond each singular end

@@ -1,4 +1,5 @@
 # Fig. 5.14: execution time of q_ddot = [] f (f = 1, random q) per mapping, batch size 1 and batched
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 robots: [ur10, lwa4p, kr16_2]
 n_single: 2000             # batch-1 calls per mapping (eager torch costs ~0.3-0.6 ms each here)
 batch: 100000

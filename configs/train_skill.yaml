@@ -4,6 +4,7 @@
 defaults:
   - _self_
   - skill: lstm_mdn
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 
 dataset: ???           # HDF5 file written by warp_assembly.demos.dataset.write_demos
 train_mask: train      # filter key of the training demos (q0_q1 ... q3_inf for section 5.1.6), or a union q0_q1+q1_q2;

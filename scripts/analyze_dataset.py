@@ -19,12 +19,14 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig
 
 from assembly_common.results import write_json
+from assembly_common.warp_runtime import init_warp
 from warp_assembly.demos.dataset import load_demos
 from warp_assembly.demos.plots import dataset_report
 
 
 @hydra.main(config_path="../configs", config_name="analyze_dataset", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     out = Path(HydraConfig.get().runtime.output_dir)
     path = Path(to_absolute_path(cfg.dataset))
     ds = load_demos(path, mask=cfg.mask)

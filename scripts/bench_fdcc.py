@@ -19,8 +19,8 @@ import time
 import numpy as np
 import pinocchio as pin
 import torch
-import warp as wp
 
+from assembly_common.warp_runtime import init_warp
 from fdcc_batched import VirtualModel, load_robot
 from fdcc_batched.fused import FusedFD
 from fdcc_batched.virtual_model import virtual_body_inertias
@@ -68,7 +68,7 @@ def main() -> None:
     parser.add_argument("--pin-configs", type=int, default=5000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    wp.config.quiet = True
+    init_warp()
 
     robot = load_robot("ur10")
     model = VirtualModel(GAMMA)

@@ -32,6 +32,7 @@ import trimesh
 import warp as wp
 from omegaconf import OmegaConf
 
+from assembly_common.warp_runtime import init_warp
 from warp_assembly.geometry.sdf import sdf_eval_kernel
 from warp_assembly.tasks.library import make_task
 
@@ -111,8 +112,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--device", default="cpu", help='Warp device, e.g. "cuda:0" (timings above are one CPU thread)')
     args = ap.parse_args()
-    wp.config.quiet = True
-    wp.init()
+    init_warp()
     dev = args.device
 
     cfg = OmegaConf.load(args.task)

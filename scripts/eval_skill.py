@@ -23,11 +23,13 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from assembly_common.results import is_evaluated, write_json
+from assembly_common.warp_runtime import init_warp
 from skill_model.jobs import eval_job, rewrite_positional
 
 
 @hydra.main(config_path="../configs", config_name="eval_skill", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     if cfg.skip_done and is_evaluated(out_dir):  # results.json is written last, atomically
         print(json.dumps(json.loads((out_dir / "results.json").read_text())))

@@ -23,12 +23,14 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from assembly_common.results import write_json
+from assembly_common.warp_runtime import init_warp
 from skill_controller.jobs import eval_job
 from skill_model.jobs import rewrite_positional
 
 
 @hydra.main(config_path="../configs", config_name="eval_skill_controller", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     out = Path(HydraConfig.get().runtime.output_dir)
     results = eval_job(cfg, out)
     write_json(out / "results.json", results)

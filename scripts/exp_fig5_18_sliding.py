@@ -10,9 +10,12 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from assembly_common.warp_runtime import init_warp
+
 
 @hydra.main(config_path="../configs", config_name="control/fig5_18", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     from fdcc_batched.experiments.sliding import SlidingConfig, run
     from fdcc_batched.studies.common import make_config
 

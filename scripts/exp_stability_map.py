@@ -12,9 +12,12 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from assembly_common.warp_runtime import init_warp
+
 
 @hydra.main(config_path="../configs", config_name="control/stability_map", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     from fdcc_batched.experiments.stability_map import StabilityMapConfig, run
     from fdcc_batched.studies.common import make_config
 

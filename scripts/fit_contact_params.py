@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from assembly_common.atomic_io import atomic_write  # noqa: E402
+from assembly_common.warp_runtime import init_warp  # noqa: E402
 from warp_assembly.sim.differentiable import DiffSim  # noqa: E402
 from warp_assembly.sim.fit_contact import fit_contact_parameter, record_reference, sliding_case  # noqa: E402
 from warp_assembly.tasks.library import make_task  # noqa: E402
@@ -28,6 +29,7 @@ from warp_assembly.tasks.library import make_task  # noqa: E402
 
 @hydra.main(config_path="../configs", config_name="fit_contact_params", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     out = Path(HydraConfig.get().runtime.output_dir)
     task = make_task("peg_in_hole", **cfg.task_kwargs)
     g = torch.Generator().manual_seed(int(cfg.seed))

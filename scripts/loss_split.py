@@ -24,6 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.plotting import pyplot, save_figure
 from assembly_common.results import write_csv, write_json
+from assembly_common.warp_runtime import init_warp
 from skill_model.loss_split import KINDS, score_sweep
 
 
@@ -55,6 +56,7 @@ def _plot(rows: list[list], summaries: dict, path: Path) -> Path:
 
 @hydra.main(config_path="../configs", config_name="loss_split", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     torch.set_num_threads(int(cfg.threads))
     out = Path(HydraConfig.get().runtime.output_dir)
     if not (OmegaConf.is_list(cfg.sweep_dirs) and cfg.sweep_dirs):

@@ -25,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.plotting import pyplot, save_figure
 from assembly_common.results import write_csv, write_json
+from assembly_common.warp_runtime import init_warp
 from skill_model.checkpoint import load_checkpoint, model_from_payload, trained_model_file
 from skill_model.jobs import held_out_demos
 from skill_model.shared_samples import carried_losses, demo_means, pivot_losses, shared_pivots
@@ -98,6 +99,7 @@ def _load_sweep(sweep: Path, seeds: list[int], memories: list[int]) -> tuple[dic
 
 @hydra.main(config_path="../configs", config_name="memory_loss", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     torch.set_num_threads(int(cfg.threads))
     out = Path(HydraConfig.get().runtime.output_dir)
     sweep = Path(to_absolute_path(str(cfg.sweep_dir)))

@@ -21,6 +21,7 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.atomic_io import atomic_write_text  # noqa: E402
+from assembly_common.warp_runtime import init_warp
 from warp_assembly.demos import DemonstratorConfig, OperatorFamily, RecordConfig, record_demos
 from warp_assembly.demos.dataset import load_demos, make_env_args, write_demos
 from warp_assembly.demos.resume import skip_stored, stored_session
@@ -29,6 +30,7 @@ from warp_assembly.tasks.library import make_task
 
 @hydra.main(config_path="../configs", config_name="record_demos", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     out = Path(HydraConfig.get().runtime.output_dir)
     torch.set_num_threads(int(cfg.torch_threads))
     # the task group (configs/task/) gives name and kwargs; task_kwargs adds or overrides some

@@ -28,6 +28,7 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
 from assembly_common.results import write_json
+from assembly_common.warp_runtime import init_warp
 from reproduction.archive import archive_job, restore
 from reproduction.findings import all_findings
 from reproduction.plan import make_plan, sweep_names, training_session_drained
@@ -37,6 +38,7 @@ from reproduction.runner import Outcome, changed_jobs, run_jobs
 
 @hydra.main(config_path="../configs", config_name="reproduce", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     t0 = time.perf_counter()
     if cfg.size not in cfg.sizes:
         raise ValueError(f"size must be one of {list(cfg.sizes)}, got {cfg.size!r}")

@@ -27,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from assembly_common.atomic_io import atomic_write, atomic_write_text  # noqa: E402
+from assembly_common.warp_runtime import init_warp  # noqa: E402
 from warp_assembly.demos.open_loop import push_wrench, wiggle_torque  # noqa: E402
 from warp_assembly.sim import AssemblySim, SimParams, status_name  # noqa: E402
 from warp_assembly.tasks.library import make_task  # noqa: E402
@@ -35,6 +36,7 @@ from warp_assembly.viz.rerun_log import record_batch  # noqa: E402
 
 @hydra.main(config_path="../configs", config_name="simulate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     out = HydraConfig.get().runtime.output_dir
     if cfg.strategy not in ("push", "push_wiggle"):
         raise ValueError(f"strategy must be 'push' or 'push_wiggle', got {cfg.strategy!r}")

@@ -11,15 +11,15 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from assembly_common.warp_runtime import init_warp
+
 
 @hydra.main(config_path="../configs", config_name="study_heatmaps", version_base=None)
 def main(cfg: DictConfig) -> None:
-    import warp as wp
-
+    init_warp(bool(cfg.get("verbose", False)))
     from fdcc_batched.studies.common import make_config
     from fdcc_batched.studies.heatmaps import HeatmapConfig, run
 
-    wp.config.quiet = True
     out_dir = HydraConfig.get().runtime.output_dir
     results = run(make_config(HeatmapConfig, OmegaConf.to_container(cfg, resolve=True)), out_dir)
     print(json.dumps(results, indent=1)[:4000])

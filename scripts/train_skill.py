@@ -17,11 +17,13 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from assembly_common.results import write_json
+from assembly_common.warp_runtime import init_warp
 from skill_model.jobs import train_job
 
 
 @hydra.main(config_path="../configs", config_name="train_skill", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     results = train_job(cfg, out_dir)
     write_json(out_dir / "results.json", results)

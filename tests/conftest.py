@@ -3,10 +3,10 @@ import os
 os.environ.setdefault("WARP_CACHE_PATH", os.path.join(os.path.expanduser("~"), ".cache", "warp"))
 
 import pytest  # noqa: E402
-import warp as wp  # noqa: E402
 
-wp.config.quiet = True
-wp.init()
+from assembly_common.warp_runtime import init_warp  # noqa: E402
+
+init_warp()
 
 
 @pytest.fixture(scope="session")

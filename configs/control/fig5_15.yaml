@@ -1,5 +1,6 @@
 # @package _global_
 # Fig. 5.15: sparse waypoints, FD vs JT interpolation to the corners of a square (scripts/exp_fig5_15_waypoints.py)
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 seed: 0
 robot: ur10
 q0: [0.0, -1.2, 1.6, -1.97, -1.5708, 0.0]   # start configuration (rad), tool pointing down

@@ -1,5 +1,6 @@
 # @package _global_
 # Fig. 5.16: a target moving around the square at 0.2 m/s sampled at 100 Hz, k_p swept (scripts/exp_fig5_16_tracking.py)
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 seed: 0
 robot: ur10
 q0: [0.0, -1.2, 1.6, -1.97, -1.5708, 0.0]

@@ -1,6 +1,7 @@
 # @package _global_
 # Fig. 5.17: LWA4P free force control pulled into its workspace-limit singularity; FD vs JI/DLS admittance
 # (scripts/exp_fig5_17_singularity.py)
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 seed: 0
 robot: lwa4p
 q0: [0.0, 0.5, 1.2, 0.0, 0.8, 0.0]

@@ -1,6 +1,7 @@
 # @package _global_
 # Fig. 5.18: UR10 at 125 Hz sliding on a hard surface with f_z = 20 N while a stiffness drives it to a distant
 # target (scripts/exp_fig5_18_sliding.py)
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 seed: 0
 robot: ur10
 q0: [0.0, -1.2, 1.6, -1.97, -1.5708, 0.0]   # tool pointing down

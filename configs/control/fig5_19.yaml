@@ -1,5 +1,6 @@
 # @package _global_
 # Fig. 5.19: KR16 end-effector compliance under human interaction (scripts/exp_fig5_19_compliance.py)
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 seed: 0
 robot: kr16_2
 q0: [0.0, -1.2, 1.6, 0.0, 1.17, 0.0]

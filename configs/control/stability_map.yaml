@@ -1,6 +1,7 @@
 # @package _global_
 # Contact-stability map: the largest stable force gain K_P vs control rate and environment stiffness, all gains
 # and stiffnesses of one rate in one batch (scripts/exp_stability_map.py)
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 seed: 0
 robot: ur10
 q0: [0.0, -1.2, 1.6, -1.97, -1.5708, 0.0]

@@ -68,10 +68,16 @@ def is_fd(mapping: Mapping) -> bool:
     return isinstance(mapping, ForwardDynamics)
 
 
+# keys of the scripts around a study (how they print), not of the study itself
+SCRIPT_KEYS = ("verbose",)
+
+
 def make_config(cls, values: dict):
-    """Build the study config dataclass ``cls`` from a plain dict, naming unknown or mistyped keys."""
+    """Build the study config dataclass ``cls`` from a plain dict (a script's config: its
+    :data:`SCRIPT_KEYS` are dropped), naming unknown or mistyped keys."""
     from dataclasses import fields
 
+    values = {k: v for k, v in values.items() if k not in SCRIPT_KEYS}
     allowed = {f.name for f in fields(cls)}
     unknown = set(values) - allowed
     if unknown:
