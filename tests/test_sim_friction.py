@@ -71,6 +71,37 @@ def test_point_law_sticks_inside_the_cone_and_slips_outside():
     assert np.allclose(s[5], [1e-6, 0.0, 0.0]) and s[5, 2] == 0.0
 
 
+
+def test_approaching_point_adds_the_damper_share_to_friction_and_normal_damping():
+    """A point moving *into* the surface (n . w < 0) presses harder: lambda = k_p d + k_d ramp (-n . w), so
+    the slip damper is mu lambda / |w_t| and the stick cone mu lambda / k_t are larger than at rest, and
+    the normal damping is the full k_p h + k_d ramp; a separating point (n . w > 0) gets no damper share."""
+    mu, v_in, v_t = 0.8, 0.02, 2e-3
+    deep, shallow = 2e-5, 5e-6  # ramp 1 and 0.5
+    cases = [
+        (deep, (v_t, 0.0, -v_in), (0.0, 0.0, 0.0), 0, mu),  # approaching, sliding
+        (deep, (v_t, 0.0, +v_in), (0.0, 0.0, 0.0), 0, mu),  # separating, sliding: spring share only
+        (shallow, (v_t, 0.0, -v_in), (0.0, 0.0, 0.0), 0, mu),  # approaching inside the damper's ramp
+        (deep, (0.0, 0.0, -v_in), (18e-6, 0.0, 0.0), 1, mu),  # anchored: holds only by the damper share
+        (deep, (0.0, 0.0, +v_in), (18e-6, 0.0, 0.0), 1, mu),  # the same stretch, separating: breaks
+    ]
+    c, f, s, stick = law(cases)
+    lam = [K_P * deep + K_D * v_in, K_P * deep, K_P * shallow + K_D * 0.5 * v_in]
+    assert lam == pytest.approx([5.0, 4.0, 1.5])  # N, by hand
+    for i in range(3):
+        assert stick[i] == 0
+        assert c[i, 1] == pytest.approx(mu * lam[i] / v_t, rel=1e-5), i  # 2000, 1600, 600 N s/m
+    # the stick cone: k_t |s| = 3.6 N lies between mu k_p d = 3.2 N and mu lambda = 4 N
+    assert K_T * 18e-6 > mu * K_P * deep and K_T * 18e-6 < mu * lam[0]
+    assert stick[3:].tolist() == [1, 0]
+    assert np.allclose(s[3], [18e-6, 0.0, 0.0], rtol=1e-5)  # the normal part of h w dropped
+    assert np.allclose(f[3], [-K_T * 18e-6, 0.0, K_P * deep], rtol=1e-5)
+    assert c[3, 1] == pytest.approx(K_T * H + K_D, rel=1e-6)  # the anchored spring's own damping
+    # normal damping: full k_p h + k_d ramp on approach (the floor binds only for separating points)
+    assert c[0, 0] == pytest.approx(K_P * H + K_D, rel=1e-6)
+    assert c[2, 0] == pytest.approx(K_P * H + K_D * 0.5, rel=1e-6)
+    assert c[3, 0] == pytest.approx(K_P * H + K_D, rel=1e-6)
+
 def pose(pos, rotvec=(0.0, 0.0, 0.0)):
     q = quat_from_rotvec(torch.tensor([rotvec], dtype=torch.float64))[0]
     return torch.cat([torch.tensor(pos, dtype=torch.float64), q]).float()
