@@ -21,9 +21,8 @@ from skill_model.curves import read_curve_csv
 from warp_assembly.demos.dataset import DatasetError, load_demos
 
 ROOT = Path(__file__).resolve().parents[1]
-RNG = np.random.default_rng(12)
 # the scripts import this checkout's packages (not another editable install of the project)
-ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}  # the kill points: random, but the same in every CI run
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
 
 
 def _kill_after(cmd, cwd, delay_s, ready=None, timeout=240):
@@ -52,10 +51,11 @@ def test_killed_recorder_keeps_every_flushed_demo(tmp_path):
                    timeout=600, env=ENV)
     ref = load_demos(full)
     assert len(ref) == 4
+    rng = np.random.default_rng(12)  # the kill points: random, the same in every run, whichever tests run
     outcomes = []
     # one kill at a random time from the start (often before the first flush), two after a first flush
-    for k, (wait_for_file, delay) in enumerate([(False, RNG.uniform(2.0, 8.0)), (True, RNG.uniform(0.0, 1.0)),
-                                                (True, RNG.uniform(1.0, 6.0))]):
+    for k, (wait_for_file, delay) in enumerate([(False, rng.uniform(2.0, 8.0)), (True, rng.uniform(0.0, 1.0)),
+                                                (True, rng.uniform(1.0, 6.0))]):
         data = tmp_path / f"killed_{k}.hdf5"
         rc = _kill_after(_record_cmd(data, tmp_path / f"run_{k}"), tmp_path, delay,
                          ready=(lambda d=data: d.exists()) if wait_for_file else None)
@@ -123,7 +123,8 @@ def test_killed_training_resumes_to_the_same_curve(tmp_path):
     run = tmp_path / "killed"
     ckpt = run / "checkpoint.pt"
     kills = 0
-    for delay in (RNG.uniform(0.0, 0.6), RNG.uniform(0.0, 0.6)):  # two kills into the same run, after a checkpoint
+    rng = np.random.default_rng(13)  # the kill points: random, the same in every run, whichever tests run
+    for delay in (rng.uniform(0.0, 0.6), rng.uniform(0.0, 0.6)):  # two kills into the same run, after a checkpoint
         rc = _kill_after(_train_cmd(data, run), tmp_path, delay, ready=ckpt.exists)
         kills += rc == -signal.SIGKILL
         load_checkpoint(ckpt)  # whatever the kill hit, the checkpoint on disk is whole

@@ -589,56 +589,78 @@ def test_the_pages_figure_folder_holds_only_its_figures(tmp_path):
     assert not list(figures.glob("*.png")) and "![" not in (tmp_path / "r.md").read_text()
 
 
+_RENDEZVOUS = """
+import json, pathlib, sys, time
+out, result, needs_done, wait_for, ok, timeout_s = pathlib.Path(sys.argv[1]), *json.loads(sys.argv[2])
+out.mkdir(parents=True, exist_ok=True)
+(out / "started").write_text("1")
+if not all(pathlib.Path(p).is_file() for p in needs_done):
+    sys.exit(4)
+t_end = time.monotonic() + timeout_s
+while not all(pathlib.Path(p).is_file() for p in wait_for):
+    if time.monotonic() > t_end:
+        sys.exit(5)
+    time.sleep(0.02)
+if not ok:
+    sys.exit(3)
+result = out / result
+result.parent.mkdir(parents=True, exist_ok=True)
+result.write_text(json.dumps(dict(success_rate=0.5)))
+"""
+
+
+def _rendezvous_job(out: Path, wait_for: list[Path], needs_done: list[Path] = (), ok: bool = True,
+                    timeout_s: float = 60.0, result: str = "seed_0/results.json") -> tuple[str, ...]:
+    """A job's python arguments: it marks ``out/started``, fails unless every ``needs_done`` file is there,
+    waits (at most ``timeout_s``) until every ``wait_for`` file appears — which only happens if the jobs that
+    write them run at the same time — then writes ``out/result`` (or exits 3 when not ``ok``). Causality through
+    files, no clocks: run one after another, a waiting job times out and fails."""
+    spec = [result, [str(p) for p in needs_done], [str(p) for p in wait_for], ok, timeout_s]
+    return ("-c", _RENDEZVOUS, str(out), json.dumps(spec))
+
+
 def test_sweeps_run_side_by_side_when_asked_and_keep_their_order(tmp_path):
-    """parallel_sweeps > 1 (a cluster launcher): consecutive seeded multiruns at once; other jobs one by one."""
+    """parallel_sweeps > 1 (a cluster launcher): consecutive seeded multiruns at once; other jobs one by one.
+    Each sweep finishes only once all four have started, so one after another they would fail."""
     from reproduction.plan import Job, SeededMultirun
     from reproduction.runner import run_jobs
 
-    def finishing(out: Path, result: Path) -> tuple[str, ...]:
-        return ("-c", f"import json, pathlib, time; time.sleep(1.5); p = pathlib.Path({str(result)!r}); "
-                      "p.parent.mkdir(parents=True, exist_ok=True); p.write_text(json.dumps(dict(success_rate=0.5)))")
-
-    first = Job("first", "data", "-", finishing(tmp_path / "a", tmp_path / "a" / "results.json"), tmp_path / "a")
-    sweeps = [SeededMultirun(f"sweep_{i}", "5.1", "-", finishing(tmp_path / f"s{i}", tmp_path / f"s{i}" / "seed_0" / "results.json"),
-                             tmp_path / f"s{i}", seeds=(0,)) for i in range(4)]
-    t0 = time.perf_counter()
+    started = [tmp_path / f"s{i}" / "started" for i in range(4)]
+    first = Job("first", "data", "-", _rendezvous_job(tmp_path / "a", [], result="results.json"), tmp_path / "a")
+    sweeps = [SeededMultirun(f"sweep_{i}", "5.1", "-", _rendezvous_job(tmp_path / f"s{i}", started), tmp_path / f"s{i}",
+                             seeds=(0,)) for i in range(4)]
     outcomes = run_jobs([first, *sweeps], tmp_path / "logs", limit_s=1.0, progress=False, parallel_sweeps=4)
-    wall = time.perf_counter() - t0
     assert [o.job.name for o in outcomes] == ["first", "sweep_0", "sweep_1", "sweep_2", "sweep_3"]
-    assert {o.status for o in outcomes} == {"ran"}
-    assert wall < 1.5 * 5 - 1.5, wall  # the four sweeps overlapped (one after another: >= 7.5 s)
+    assert {o.status for o in outcomes} == {"ran"}  # the four sweeps overlapped
+    # the control: one at a time, the same rendezvous cannot be met (a short wait, so that this fails fast)
+    alone = [SeededMultirun(f"alone_{i}", "5.1", "-", _rendezvous_job(tmp_path / f"t{i}", [tmp_path / f"t{j}" / "started" for j in range(2)],
+                                                                      timeout_s=1.0), tmp_path / f"t{i}", seeds=(0,))
+             for i in range(2)]
+    assert [o.status for o in run_jobs(alone, tmp_path / "logs", limit_s=1.0, progress=False)] == ["failed", "ran"]
     with pytest.raises(ValueError, match="at least 1"):
         run_jobs([first], tmp_path / "logs", limit_s=1.0, progress=False, parallel_sweeps=0)
 
 
 def test_a_job_starts_after_the_jobs_it_needs_also_side_by_side_and_not_after_a_failed_one(tmp_path):
     """With the sweeps side by side (a cluster), a job reading a sweep's models (the decoding job) waits for that
-    sweep and no other; one whose sweep failed is not run, and says why. A need after its job is refused."""
+    sweep and no other; one whose sweep failed is not run, and says why. A need after its job is refused.
+    No clocks: decoding fails unless sweep_k's result is there when it starts; sweep_k finishes only once
+    sweep_quality has started, so the two sweeps must overlap."""
     from reproduction.plan import Job, SeededMultirun, check_needs
     from reproduction.runner import run_jobs
 
-    def timed(out: Path, sleep_s: float, ok: bool = True) -> tuple[str, ...]:
-        done = f"p = pathlib.Path({str(out / 'seed_0' / 'results.json')!r}); p.parent.mkdir(parents=True); " \
-               "p.write_text(json.dumps(dict(success_rate=0.5)))" if ok else "sys.exit(3)"
-        return ("-c", f"import json, pathlib, sys, time; pathlib.Path({str(out)!r}).mkdir(parents=True, exist_ok=True); "
-                      f"pathlib.Path({str(out / 'start')!r}).write_text(repr(time.time())); time.sleep({sleep_s}); "
-                      f"pathlib.Path({str(out / 'end')!r}).write_text(repr(time.time())); {done}")
+    def job(name: str, wait_for=(), needs_done=(), needs: tuple[str, ...] = (), ok: bool = True) -> SeededMultirun:
+        return SeededMultirun(name, "5.1", "-", _rendezvous_job(tmp_path / name, list(wait_for), list(needs_done), ok),
+                              tmp_path / name, seeds=(0,), needs=needs)
 
-    def job(name: str, sleep_s: float, needs: tuple[str, ...] = (), ok: bool = True) -> SeededMultirun:
-        return SeededMultirun(name, "5.1", "-", timed(tmp_path / name, sleep_s, ok), tmp_path / name, seeds=(0,),
-                              needs=needs)
-
-    def at(name: str, which: str) -> float:
-        return float((tmp_path / name / which).read_text())
-
-    jobs = [job("sweep_k", 2.0), job("sweep_memory", 0.5, ok=False), job("sweep_quality", 2.0),
-            job("decoding", 0.1, needs=("sweep_k",)), job("windows", 0.1, needs=("sweep_memory",))]
+    jobs = [job("sweep_k", wait_for=[tmp_path / "sweep_quality" / "started"]), job("sweep_memory", ok=False),
+            job("sweep_quality"),
+            job("decoding", needs_done=[tmp_path / "sweep_k" / "seed_0" / "results.json"], needs=("sweep_k",)),
+            job("windows", needs=("sweep_memory",))]
     outcomes = run_jobs(jobs, tmp_path / "logs", limit_s=1.0, progress=False, parallel_sweeps=4)
     assert [(o.job.name, o.status) for o in outcomes] == [
         ("sweep_k", "ran"), ("sweep_memory", "failed"), ("sweep_quality", "ran"), ("decoding", "ran"),
         ("windows", "failed")]
-    assert at("decoding", "start") >= at("sweep_k", "end")  # waited for its sweep
-    assert at("sweep_quality", "start") < at("sweep_k", "end")  # the sweeps still ran side by side
     assert not (tmp_path / "windows").exists()
     assert "sweep_memory, which failed" in (tmp_path / "logs" / "windows.log").read_text()
     # a need that is not in this run (only=...) is taken as done; one after its job would wait for ever

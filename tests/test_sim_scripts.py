@@ -2,24 +2,20 @@
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def rrd_entities(path):
-    """Entity paths in an .rrd, read back through the rerun CLI (also validates the file)."""
-    exe = shutil.which("rerun")
-    if exe is None:
-        pytest.skip("rerun CLI not on PATH")
-    subprocess.run([exe, "rrd", "verify", path], check=True, capture_output=True, timeout=120)
-    out = subprocess.run([exe, "rrd", "print", path], check=True, capture_output=True, text=True, timeout=120).stdout
-    return out
+    """Entity paths in an .rrd, read back through the rerun CLI (also validates the file). ``python -m rerun``
+    runs the CLI that rerun-sdk ships, whether or not the environment's ``bin`` is on PATH."""
+    cli = [sys.executable, "-m", "rerun"]
+    subprocess.run([*cli, "rrd", "verify", path], check=True, capture_output=True, timeout=120)
+    return subprocess.run([*cli, "rrd", "print", path], check=True, capture_output=True, text=True, timeout=120).stdout
 
 
 def test_simulate_script_writes_recording_plot_and_results(tmp_path):
