@@ -10,7 +10,7 @@ import torch
 
 from .fused import FusedFD
 from .robot import Robot
-from .virtual_model import VirtualModel
+from .virtual_model import LinkMassModel, VirtualModel, crba, virtual_body_inertias
 
 
 class ChainModel:
@@ -18,23 +18,24 @@ class ChainModel:
 
     Args:
         robot: the robot (its dtype and device are used).
-        model: virtual model of the inertia ``H`` (eq. 4.7, 5.1).
+        model: virtual model of the inertia ``H``: end-effector dominance (eq. 4.7, 5.1) or cartesian_controllers'
+            link masses.
         fused: use the fused Warp kernel (float64 only); ``None`` picks it whenever possible.
     """
 
-    def __init__(self, robot: Robot, model: VirtualModel, fused: bool | None = None):
+    def __init__(self, robot: Robot, model: VirtualModel | LinkMassModel, fused: bool | None = None):
         self.robot = robot
         self.model = model
         can_fuse = robot.dtype == torch.float64
         if fused and not can_fuse:
             raise ValueError(f"the fused Warp path needs a float64 robot, got {robot.dtype}")
         self.fused = can_fuse if fused is None else fused
-        self._fd = FusedFD(robot, model) if self.fused else None
+        self._bodies = virtual_body_inertias(robot.spec, model)
+        self._fd = FusedFD(robot, bodies=self._bodies) if self.fused else None
 
     def __call__(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``T_B_E`` ``(B, 4, 4)``, ``J`` ``(B, 6, n)`` (base frame, at E, linear rows first), ``H`` ``(B, n, n)``."""
         if self._fd is not None:
             return self._fd.kinematics_and_inertia(q)
         kin = self.robot.kinematics(q)
-        H = self.robot.virtual_inertia(q, self.model.gamma, self.model.m_e, self.model.ip_e, kin=kin)
-        return kin.T_B_E, kin.J, H
+        return kin.T_B_E, kin.J, crba(kin.R, kin.p, kin.z, self._bodies)

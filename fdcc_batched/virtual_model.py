@@ -1,7 +1,9 @@
 """The virtual forward-dynamics model of FDCC (thesis section 4.2.2–4.2.3).
 
 Zero gravity, no Coriolis terms: ``q_ddot = H(q)^-1 J(q)^T f_n`` (eq. 4.3) with the joint-space inertia
-``H`` of a *virtual* mass distribution shaped by the end-effector dominance ``gamma`` (eq. 4.7, 5.1).
+``H`` of a *virtual* mass distribution: shaped by the end-effector dominance ``gamma`` (eq. 4.7, 5.1,
+:class:`VirtualModel`), or the distribution of the author's ROS controller ``cartesian_controllers``
+(:class:`LinkMassModel`; docs/fdcc.md, "FDCC and cartesian_controllers side by side").
 """
 
 from __future__ import annotations
@@ -37,6 +39,31 @@ class VirtualModel:
 
 
 @dataclass(frozen=True)
+class LinkMassModel:
+    """The virtual model of ``cartesian_controllers``' ``ForwardDynamicsSolver::buildGenericModel``.
+
+    Every moving link has ``link_mass`` (kg) at its frame origin (the joint's child frame, on the joint axis)
+    with isotropic rotational inertia ``link_inertia * I_3`` (kg m²), whatever ``link_mass`` is; the end-effector
+    link gets ``m_e`` and ``ip_e * I_3`` at its origin E. Where E is a fixed child of the last moving link (every
+    shipped robot: ``tool0``), that link keeps its ``link_mass`` and the two are one rigid body; where E *is* the
+    last moving link, ``m_e``/``ip_e`` replace its link values (the reference sets the inertia of the chain's last
+    segment). Unlike :class:`VirtualModel`, the ratio ``m_e / link_mass`` need not equal ``ip_e / link_inertia``:
+    with the defaults the mass ratio is 10, the inertia ratio 10⁶.
+    """
+
+    link_mass: float = 0.1
+    link_inertia: float = 1e-6
+    m_e: float = 1.0
+    ip_e: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("link_mass", "link_inertia", "m_e", "ip_e"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise ValueError(f"LinkMassModel.{name} must be a positive finite number, got {value!r}")
+
+
+@dataclass(frozen=True)
 class BodyInertias:
     """Rigid-body inertias of the ``n`` moving bodies, each in its joint's child frame.
 
@@ -51,8 +78,12 @@ class BodyInertias:
     inertia: np.ndarray
 
 
-def virtual_body_inertias(spec: ChainSpec, model: VirtualModel) -> BodyInertias:
-    """The :class:`VirtualModel` inertias of the chain ``spec`` (eq. 5.1)."""
+def virtual_body_inertias(spec: ChainSpec, model: VirtualModel | LinkMassModel) -> BodyInertias:
+    """The inertias of the chain ``spec``'s ``n`` moving bodies under ``model`` (eq. 5.1 for :class:`VirtualModel`)."""
+    if isinstance(model, LinkMassModel):
+        return _link_mass_body_inertias(spec, model)
+    if not isinstance(model, VirtualModel):
+        raise TypeError(f"model must be a VirtualModel or LinkMassModel, got {type(model).__name__}")
     n = spec.dof
     mass = np.full(n, model.m_e / model.gamma)
     mass[-1] = model.m_e
@@ -61,6 +92,29 @@ def virtual_body_inertias(spec: ChainSpec, model: VirtualModel) -> BodyInertias:
     ip = np.full(n, model.ip_e / model.gamma)
     ip[-1] = model.ip_e
     inertia = ip[:, None, None] * np.eye(3)[None]
+    return BodyInertias(mass=mass, com=com, inertia=inertia)
+
+
+def _link_mass_body_inertias(spec: ChainSpec, model: LinkMassModel) -> BodyInertias:
+    n = spec.dof
+    mass = np.full(n, model.link_mass)
+    com = np.zeros((n, 3))
+    inertia = np.full(n, model.link_inertia)[:, None, None] * np.eye(3)[None]
+    if spec.ee_link == spec.link_names[-1]:
+        mass[-1], inertia[-1] = model.m_e, model.ip_e * np.eye(3)
+        return BodyInertias(mass=mass, com=com, inertia=inertia)
+    # link mass at the last link's origin and the end-effector mass at E make one rigid body: combined centre of
+    # mass, and both inertias moved there by the parallel-axis theorem (isotropic, so E's axes do not matter)
+    p_E = np.asarray(spec.T_n_E[:3, 3], float)
+    m = model.link_mass + model.m_e
+    c = model.m_e * p_E / m
+
+    def parallel_axis(mass_: float, r: np.ndarray) -> np.ndarray:
+        return mass_ * (float(r @ r) * np.eye(3) - np.outer(r, r))
+
+    mass[-1], com[-1] = m, c
+    inertia[-1] = ((model.link_inertia + model.ip_e) * np.eye(3) + parallel_axis(model.link_mass, -c)
+                   + parallel_axis(model.m_e, p_E - c))
     return BodyInertias(mass=mass, com=com, inertia=inertia)
 
 

@@ -5,11 +5,12 @@ One :meth:`FDCC.step` is one control cycle for ``B`` robots of the same kind: fr
 robots' inner position loops. Every internal iteration evaluates FK, the axis-angle pose error, the net
 force ``f_n = f^d - f + K dx + D dx_dot`` (eq. 4.1), the PD law ``f_c = K_P f_n + K_D f_n_dot`` (eq. 4.8)
 and the virtual forward dynamics ``q_ddot = H^-1 J^T f_c`` (eq. 4.3), then integrates over the fixed
-virtual ``dt`` (Tables 4.2 / 4.3).
+virtual ``dt`` (Tables 4.2 / 4.3, or cartesian_controllers' forward Euler).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -21,7 +22,6 @@ from ..frames import controlled_frame, wrench_to_base
 from ..mappings import make_mapping
 from ..robot import Robot
 from ..spd import solve_spd
-from ..virtual_model import VirtualModel
 from .config import ControllerConfig
 from .fused_cycle import FusedCycle, fused_available
 from .pose import pose_error
@@ -87,7 +87,7 @@ class FDCC:
         self.robot = robot
         self.config = config
         kw = dict(dtype=robot.dtype, device=robot.device)
-        self.chain = ChainModel(robot, VirtualModel(config.gamma), fused=fused_kinematics)
+        self.chain = ChainModel(robot, config.inertia_model(), fused=fused_kinematics)
         params = {"fd": dict(gamma=config.gamma), "dls": dict(alpha=config.dls_alpha),
                   "sdls": dict(gamma_max=config.sdls_gamma_max)}.get(config.mapping, {})
         self.mapping = make_mapping(config.mapping, **params)
@@ -173,39 +173,73 @@ class FDCC:
         unit[:, 3] = 1.0
         x_d = torch.where(ok, x_d, unit)
         x_dot_d, f_d, f = (torch.where(ok, t, torch.zeros_like(t)) for t in (x_dot_d, f_d, f))
+        qi = torch.where(ok, q, state.q) if cfg.feedback in ("measured", "synchronized") else state.q
         if cfg.feedback == "measured":
-            qi = torch.where(ok, q, state.q)
             qdi = torch.where(ok, q_dot, torch.zeros_like(q_dot))
         else:
-            qi, qdi = state.q, state.q_dot
-        # x_dot = J q_dot (step 3) sees this velocity in both schemes; instantaneous integration restarts
+            qdi = state.q_dot
+        # x_dot = J q_dot (step 3) sees this velocity in every scheme; instantaneous integration restarts
         # from q_dot = 0 only when it integrates (step 12, in _iterate)
         qi = torch.minimum(torch.maximum(qi, self._lo), self._hi)
+        # cartesian_controllers' end-effector pose is refreshed only after a simulated step, so its first pose
+        # error of a cycle is taken at the last command although H, J and the integration start from measured q
+        T_err = self._controlled_pose(state.q) if cfg.feedback == "synchronized" else None
         f_prev = state.f_n
         x0 = None
         for _ in range(cfg.iterations):
-            qi, qdi, f_n, x = self._iterate(qi, qdi, x_d, x_dot_d, f_d, f, f_prev)
+            qi, qdi, f_n, x = self._iterate(qi, qdi, x_d, x_dot_d, f_d, f, f_prev, T_err)
             x0 = x if x0 is None else x0
             f_prev = f_n
+            T_err = None
         q_out = torch.where(ok, qi, state.q)
         qd_out = torch.where(ok, qdi, torch.zeros_like(qdi))
         f_n_out = torch.where(ok, f_prev, state.f_n)
         new_state = ControllerState(q=q_out, q_dot=qd_out, f_n=f_n_out, status=status)
         return StepOutput(q=q_out, q_dot=qd_out, x=x0, f_n=f_n_out, status=status, state=new_state)
 
-    def _iterate(self, q, q_dot, x_d, x_dot_d, f_d, f_S, f_n_prev):
-        """One internal iteration (Algorithm 1, steps 2-13) from ``q``, ``q_dot`` ``(B, n)``."""
+    def _controlled_pose(self, q: torch.Tensor) -> torch.Tensor:
+        """``T_B_C`` ``(B, 4, 4)`` at ``q`` ``(B, n)``."""
+        T_E, J_E, _ = self.chain(q)
+        return controlled_frame(T_E, J_E, self._T_E_C)[0]
+
+    def _pose_error(self, x_d: torch.Tensor, T: torch.Tensor) -> torch.Tensor:
+        """Algorithm 1 steps 4-6, ``(B, 6)``, with the position and rotation parts clamped to the configured norms."""
+        cfg = self.config
+        e = pose_error(x_d, T)
+        for sl, bound in ((slice(0, 3), cfg.max_position_error), (slice(3, 6), cfg.max_rotation_error)):
+            if math.isfinite(bound):
+                norm = torch.linalg.vector_norm(e[:, sl], dim=-1, keepdim=True)
+                e[:, sl] = torch.where(norm > bound, e[:, sl] * (bound / norm), e[:, sl])
+        return e
+
+    def _in_stiffness_frame(self, gain: torch.Tensor, v: torch.Tensor, R_C: torch.Tensor) -> torch.Tensor:
+        """``gain v`` ``(B, 6)`` for a diagonal ``gain`` ``(6,)`` or ``(B, 6)`` in the stiffness frame (``R diag R^T`` per
+        block, ``R_C`` ``(B, 3, 3)``)."""
+        if self.config.stiffness_frame == "base":
+            return gain * v
+        Rt = R_C.transpose(-1, -2)
+        out = []
+        for sl in (slice(0, 3), slice(3, 6)):
+            local = (Rt @ v[:, sl, None])[..., 0]
+            out.append((R_C @ (gain[..., sl] * local)[..., None])[..., 0])
+        return torch.cat(out, dim=-1)
+
+    def _iterate(self, q, q_dot, x_d, x_dot_d, f_d, f_S, f_n_prev, T_err=None):
+        """One internal iteration (Algorithm 1, steps 2-13) from ``q``, ``q_dot`` ``(B, n)``; the pose error is taken
+        at ``T_err`` ``(B, 4, 4)`` if given (``synchronized`` feedback), else at ``q``."""
         cfg = self.config
         T_E, J_E, H = self.chain(q)
         T, J = controlled_frame(T_E, J_E, self._T_E_C)
+        R_C = T[:, :3, :3]
         if cfg.net_force == "force":
             f_n = f_d - wrench_to_base(f_S, T_E, self._T_E_S, T[:, :3, 3])
-            f_n = f_n - self._D * (J @ q_dot[..., None])[..., 0]
+            f_n = f_n - self._in_stiffness_frame(self._D, (J @ q_dot[..., None])[..., 0], R_C)
         else:
-            f_n = self._K * pose_error(x_d, T)
+            f_n = self._in_stiffness_frame(self._K, self._pose_error(x_d, T if T_err is None else T_err), R_C)
             if cfg.net_force == "full":
                 x_dot = (J @ q_dot[..., None])[..., 0]
-                f_n = f_n + f_d - wrench_to_base(f_S, T_E, self._T_E_S, T[:, :3, 3]) + self._D * (x_dot_d - x_dot)
+                f_n = (f_n + f_d - wrench_to_base(f_S, T_E, self._T_E_S, T[:, :3, 3])
+                       + self._in_stiffness_frame(self._D, x_dot_d - x_dot, R_C))
         f_c = self._K_P * f_n + self._K_D * (f_n - f_n_prev) / cfg.dt
         if cfg.mapping == "fd" and q.dtype == torch.float64:
             q_ddot = solve_spd(H, (J.transpose(-1, -2) @ f_c[..., None])[..., 0], backend="warp")  # eq. 4.3
@@ -215,9 +249,17 @@ class FDCC:
             # (I - J^+ J) q_dot removes only the self-motion that the accumulating scheme never damps
             proj = q_dot - (torch.linalg.pinv(J) @ (J @ q_dot[..., None]))[..., 0]
             q_ddot = q_ddot - cfg.nullspace_damping * proj
-        q_dot = (q_dot if cfg.integration == "accumulating" else torch.zeros_like(q_dot)) + q_ddot * cfg.dt
-        q_new = q + q_dot * cfg.dt
+        if cfg.integration == "explicit":
+            # forward Euler as in cartesian_controllers: the position moves by the velocity of the previous step
+            q_new = q + q_dot * cfg.dt
+            q_dot = cfg.velocity_decay * (q_dot + q_ddot * cfg.dt)
+        else:
+            q_dot = (q_dot if cfg.integration == "accumulating" else torch.zeros_like(q_dot)) + q_ddot * cfg.dt
+            if cfg.velocity_decay != 1.0:
+                q_dot = cfg.velocity_decay * q_dot
+            q_new = q + q_dot * cfg.dt
         q_lim = torch.minimum(torch.maximum(q_new, self._lo), self._hi)
-        # at a limit the velocity into it is dropped; the tangential joints keep theirs
-        q_dot = torch.where(q_lim != q_new, torch.zeros_like(q_dot), q_dot)
+        if cfg.joint_limit_velocity == "drop":
+            # at a limit the velocity into it is dropped; the tangential joints keep theirs
+            q_dot = torch.where(q_lim != q_new, torch.zeros_like(q_dot), q_dot)
         return q_lim, q_dot, f_n, pose_from_matrix(T)

@@ -5,7 +5,10 @@ then runs the internal iterations entirely in registers: FK, Jacobian and virtua
 of :mod:`fdcc_batched.warp_chain`), the axis-angle pose error (steps 4-6), the net force
 ``f_n = f^d - f + K dx + D dx_dot`` (eq. 4.1, or its specialisations 4.9 / 4.10), the PD law
 ``f_c = K_P f_n + K_D f_n_dot`` (eq. 4.8), ``q_ddot = H^-1 J^T f_c`` (eq. 4.3) by Cholesky (or ``J^T f_c``),
-null-space damping for redundant arms, the integration of Table 4.2 / 4.3 and the joint-limit clamp. It
+null-space damping for redundant arms, the integration of Table 4.2 / 4.3 (or cartesian_controllers' forward
+Euler with velocity decay) and the joint-limit clamp, with the options of
+:class:`~fdcc_batched.control.config.ControllerConfig` for cartesian_controllers' choices (pose-error clamp,
+stiffness in the controlled frame, synchronized feedback, link-mass virtual model through ``ChainData``). It
 computes exactly what the torch reference path of :class:`~fdcc_batched.control.controller.FDCC` computes
 (tested to 1e-9); the torch glue of that path cost 2.6 µs per robot and cycle, this kernel a fraction of that.
 
@@ -21,8 +24,8 @@ import torch
 import warp as wp
 
 from ..robot import Robot
-from ..virtual_model import VirtualModel, virtual_body_inertias
-from .config import ControllerConfig, INTEGRATIONS, NET_FORCES
+from ..virtual_model import virtual_body_inertias
+from .config import FEEDBACKS, INTEGRATIONS, NET_FORCES, ControllerConfig
 from .validate import Status
 from ..warp_chain import ChainData, chain_data, chain_funcs
 
@@ -36,9 +39,14 @@ class CycleParams:
 
     dt: f64
     iterations: int
-    accumulating: int  # 0: Table 4.2, 1: Table 4.3
+    integration: int  # index into INTEGRATIONS: 0 Table 4.2, 1 Table 4.3, 2 forward Euler (cartesian_controllers)
+    velocity_decay: f64
     net_force: int  # index into NET_FORCES: 0 full (4.1), 1 motion (4.9), 2 force (4.10)
-    measured: int  # 1: start from the measured joint state, 0: from the controller's own
+    feedback: int  # index into FEEDBACKS: 0 measured, 1 virtual, 2 synchronized
+    max_position_error: f64  # inf: no clamp
+    max_rotation_error: f64
+    stiffness_in_C: int  # 1: K and D diagonal in C's axes, 0: in base axes
+    keep_limit_velocity: int  # 1: a joint at a limit keeps its velocity, 0: it is dropped
     fd: int  # 1: q_ddot = H^-1 J^T f_c, 0: J^T f_c
     nullspace_damping: f64
     q_tolerance: f64
@@ -98,6 +106,23 @@ def pose_error(x_d: wp.array2d(dtype=f64), b: int, R: wp.mat33d, p: wp.vec3d):
     dv = aw * bv + bw * av + wp.cross(av, bv)
     dp = wp.vec3d(x_d[b, 0], x_d[b, 1], x_d[b, 2]) - p
     return dp, quat_log(wp.vec4d(dw, dv[0], dv[1], dv[2]))
+
+
+@wp.func
+def clamp_norm(v: wp.vec3d, bound: f64):
+    """``v`` scaled down to the norm ``bound`` if longer (``bound = inf``: unchanged)."""
+    n = wp.length(v)
+    if n > bound:
+        return v * (bound / n)
+    return v
+
+
+@wp.func
+def diagonal_in(k: wp.vec3d, v: wp.vec3d, R: wp.mat33d, rotate: int):
+    """``diag(k) v`` with ``diag(k)`` in base axes (``rotate = 0``) or in the axes of ``R`` (``R diag(k) R^T v``)."""
+    if rotate == 1:
+        return R * wp.cw_mul(k, wp.transpose(R) * v)
+    return wp.cw_mul(k, v)
 
 
 @wp.func
@@ -192,16 +217,25 @@ def _kernel(n: int):
         gV = wp.min(b, K_D.shape[0] - 1)
         qi = Vn()
         qdi = Vn()
+        q_last = Vn()
         for i in range(wp.static(n)):
+            q_last[i] = state_q[b, i]
             qi[i] = state_q[b, i]
-            if code == 0 and prm.measured == 1:
+            if code == 0 and prm.feedback != 1:  # measured or synchronized: start from the measured q
                 qi[i] = q[b, i]
             if code == 0:
-                if prm.measured == 1:
+                if prm.feedback == 0:
                     qdi[i] = q_dot[b, i]
                 else:
                     qdi[i] = state_q_dot[b, i]
             qi[i] = wp.min(wp.max(qi[i], lo[i]), hi[i])
+        # synchronized (cartesian_controllers): the first pose error is taken at the last command
+        R_last = wp.identity(n=3, dtype=f64)
+        p_last = wp.vec3d()
+        if code == 0 and prm.feedback == 2:
+            R_El, p_El, Zl, Vl, Hbl, Ibl = c.forward(q_last, chain)
+            R_last = R_El * prm.R_EC
+            p_last = p_El + R_El * prm.p_EC
         f_prev = wp.spatial_vectord()
         for k in range(6):
             f_prev[k] = state_f_n[b, k]
@@ -225,19 +259,36 @@ def _kernel(n: int):
             f_l = R_S * fs_l
             f_a = R_S * fs_a + wp.cross(p_E + R_E * prm.p_ES - p_C, f_l)
             f_n = wp.spatial_vectord()
+            Dl = wp.vec3d(D[gD, 0], D[gD, 1], D[gD, 2])
+            Da = wp.vec3d(D[gD, 3], D[gD, 4], D[gD, 5])
             if prm.net_force == 2:
+                dv_l = diagonal_in(Dl, wp.vec3d(x_dot[0], x_dot[1], x_dot[2]), R_C, prm.stiffness_in_C)
+                dv_a = diagonal_in(Da, wp.vec3d(x_dot[3], x_dot[4], x_dot[5]), R_C, prm.stiffness_in_C)
                 for k in range(3):
-                    f_n[k] = f_d[b, k] - f_l[k] - D[gD, k] * x_dot[k]
-                    f_n[3 + k] = f_d[b, 3 + k] - f_a[k] - D[gD, 3 + k] * x_dot[3 + k]
+                    f_n[k] = f_d[b, k] - f_l[k] - dv_l[k]
+                    f_n[3 + k] = f_d[b, 3 + k] - f_a[k] - dv_a[k]
             else:
-                dp, dr = pose_error(x_d, b, R_C, p_C)
+                R_X = R_C
+                p_X = p_C
+                if it == 0 and prm.feedback == 2:
+                    R_X = R_last
+                    p_X = p_last
+                dp, dr = pose_error(x_d, b, R_X, p_X)
+                dp = clamp_norm(dp, prm.max_position_error)
+                dr = clamp_norm(dr, prm.max_rotation_error)
+                k_l = diagonal_in(wp.vec3d(K[gK, 0], K[gK, 1], K[gK, 2]), dp, R_C, prm.stiffness_in_C)
+                k_a = diagonal_in(wp.vec3d(K[gK, 3], K[gK, 4], K[gK, 5]), dr, R_C, prm.stiffness_in_C)
                 for k in range(3):
-                    f_n[k] = K[gK, k] * dp[k]
-                    f_n[3 + k] = K[gK, 3 + k] * dr[k]
+                    f_n[k] = k_l[k]
+                    f_n[3 + k] = k_a[k]
                 if prm.net_force == 0:
+                    dv_l = diagonal_in(Dl, wp.vec3d(x_dot_d[b, 0] - x_dot[0], x_dot_d[b, 1] - x_dot[1],
+                                                    x_dot_d[b, 2] - x_dot[2]), R_C, prm.stiffness_in_C)
+                    dv_a = diagonal_in(Da, wp.vec3d(x_dot_d[b, 3] - x_dot[3], x_dot_d[b, 4] - x_dot[4],
+                                                    x_dot_d[b, 5] - x_dot[5]), R_C, prm.stiffness_in_C)
                     for k in range(3):
-                        f_n[k] = f_n[k] + f_d[b, k] - f_l[k] + D[gD, k] * (x_dot_d[b, k] - x_dot[k])
-                        f_n[3 + k] = f_n[3 + k] + f_d[b, 3 + k] - f_a[k] + D[gD, 3 + k] * (x_dot_d[b, 3 + k] - x_dot[3 + k])
+                        f_n[k] = f_n[k] + f_d[b, k] - f_l[k] + dv_l[k]
+                        f_n[3 + k] = f_n[3 + k] + f_d[b, 3 + k] - f_a[k] + dv_a[k]
             f_c = wp.spatial_vectord()
             for k in range(6):
                 f_c[k] = K_P[gP, k] * f_n[k] + K_D[gV, k] * (f_n[k] - f_prev[k]) / prm.dt
@@ -256,14 +307,19 @@ def _kernel(n: int):
                         code = wp.static(int(Status.NUMERICAL_FAILURE))
                     proj = qdi - wp.transpose(J) * c6.cholesky_solve(C6, x_dot)
                     q_ddot = q_ddot - prm.nullspace_damping * proj
-            if prm.accumulating == 0:
+            qd_prev = qdi
+            if prm.integration == 0:
                 qdi = Vn()
-            qdi = qdi + q_ddot * prm.dt
+            qdi = prm.velocity_decay * (qdi + q_ddot * prm.dt)
+            # semi-implicit schemes move by the new velocity, forward Euler (cartesian_controllers) by the previous
+            q_step = qdi
+            if prm.integration == 2:
+                q_step = qd_prev
             for i in range(wp.static(n)):
-                q_new = qi[i] + qdi[i] * prm.dt
+                q_new = qi[i] + q_step[i] * prm.dt
                 q_lim = wp.min(wp.max(q_new, lo[i]), hi[i])
-                # at a limit the velocity into it is dropped; the tangential joints keep theirs
-                if q_lim != q_new:
+                # at a limit the velocity into it is dropped (unless kept); the tangential joints keep theirs
+                if q_lim != q_new and prm.keep_limit_velocity == 0:
                     qdi[i] = zero
                 qi[i] = q_lim
             f_prev = f_n
@@ -316,7 +372,7 @@ class FusedCycle:
         wp.init()
         self.robot = robot
         self.device = _wp_device(robot.device)
-        self._chain = chain_data(robot, virtual_body_inertias(robot.spec, VirtualModel(config.gamma)), self.device)
+        self._chain = chain_data(robot, virtual_body_inertias(robot.spec, config.inertia_model()), self.device)
         self._kernel = _kernel(robot.dof)
         self._config = config
         self._launch: dict[int, wp.Launch] = {}
@@ -327,9 +383,14 @@ class FusedCycle:
         p = CycleParams()
         p.dt = config.dt
         p.iterations = config.iterations
-        p.accumulating = INTEGRATIONS.index(config.integration)
+        p.integration = INTEGRATIONS.index(config.integration)
+        p.velocity_decay = config.velocity_decay
         p.net_force = NET_FORCES.index(config.net_force)
-        p.measured = int(config.feedback == "measured")
+        p.feedback = FEEDBACKS.index(config.feedback)
+        p.max_position_error = config.max_position_error
+        p.max_rotation_error = config.max_rotation_error
+        p.stiffness_in_C = int(config.stiffness_frame == "controlled")
+        p.keep_limit_velocity = int(config.joint_limit_velocity == "keep")
         p.fd = int(config.mapping == "fd")
         p.nullspace_damping = config.nullspace_damping
         p.q_tolerance = config.q_tolerance
