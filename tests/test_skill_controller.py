@@ -59,6 +59,19 @@ def test_part_pose_and_twist_by_hand():
     xd = part_twist(T_B_E, twist_E, T_E_A, T_B_O)[0]
     # v_A = v + w x r = (0.1, 0, 0) (w parallel to r); in O: (0, -0.1, 0); omega in O: (0, 0, 1)
     torch.testing.assert_close(xd, torch.tensor([0.0, -0.1, 0.0, 0.0, 0.0, 1.0], dtype=F64), atol=1e-12, rtol=0)
+    # that rotation by pi about (1, -1, 0)/sqrt(2) cannot tell q from a qx <-> qy swap (it is -q) or from its
+    # inverse; a generic one can: A turned 120 deg about a = (2, 3, 6)/7 in O, so q = (cos 60, a sin 60)
+    a = torch.tensor([2.0, 3.0, 6.0], dtype=F64) / 7.0
+    T_O_A = _T((0.2, 0.0, 0.4), (a * 2 * math.pi / 3).tolist())
+    T_B_E = (T_B_O[0] @ T_O_A @ torch.linalg.inv(T_E_A))[None]
+    x = part_pose(T_B_E, T_E_A, T_B_O)[0]
+    r3 = math.sqrt(3.0)
+    q_ref = torch.tensor([0.5, r3 / 7, 3 * r3 / 14, 3 * r3 / 7], dtype=F64)
+    assert len({round(abs(float(c)), 6) for c in q_ref}) == 4  # every component tells itself apart
+    torch.testing.assert_close(x, torch.cat([torch.tensor([0.2, 0.0, 0.4], dtype=F64), q_ref]), atol=1e-12, rtol=0)
+    # a translating flange (no spin): v_A = v_E, rotated into O by -90 deg about z
+    xd = part_twist(T_B_E, torch.tensor([[0.1, 0.2, 0.3, 0.0, 0.0, 0.0]], dtype=F64), T_E_A, T_B_O)[0]
+    torch.testing.assert_close(xd, torch.tensor([0.2, -0.1, 0.3, 0.0, 0.0, 0.0], dtype=F64), atol=1e-12, rtol=0)
 
 
 def test_eq_3_25_by_hand_and_equivalent_to_control_at_A():
@@ -122,6 +135,37 @@ def test_time_scale_stretches_ticks_and_damping(toy):
     assert slow.tick_cycles == 2 * fast.tick_cycles
     assert slow.wrench.fdcc.config.D[0] == pytest.approx(2 * fast.wrench.fdcc.config.D[0])
 
+
+
+def test_time_scale_feeds_the_skill_s_times_the_part_twist(toy):
+    """Section 5.3.3: a strategy slowed ``s`` times moves ``s`` times slower, so the skill is fed ``s x_dot``,
+    the twist of its own pace. The policy's inputs are read at a tick for a flange twist set by hand: the pose
+    is the same at any ``s``, the twist ``s`` times the part's twist in O (eq. 3.28, checked by hand above)."""
+    model = load_skill_model(shipped_checkpoint("toy_brick"))
+    B = 2
+    plant = ArmHeldPlant(toy, CellConfig(sensor=QUIET), B, threads=1)
+    q0 = plant.reset(_free_start(B))
+    twist_E = torch.tensor([[0.01, -0.02, 0.005, 0.1, -0.05, 0.2], [-0.03, 0.0, 0.01, 0.0, 0.3, -0.1]], dtype=F64)
+    m = replace(plant.measure(), twist_E=twist_E)
+    seen = {}
+    for s in (1.0, 2.0):
+        ctl = SkillController(model, toy, plant, SkillControllerConfig(time_scale=s))
+        ctl.reset(q0)
+        act, calls = ctl.policy.act, []
+
+        def spy(x, x_dot, f_prev, act=act, calls=calls):
+            calls.append((x.clone(), x_dot.clone()))
+            return act(x, x_dot, f_prev)
+
+        ctl.policy.act = spy
+        ctl.step(m)  # cycle 0 is a tick
+        assert len(calls) == 1
+        x_dot_O = part_twist(m.T_B_E, twist_E, plant.T_E_A, ctl.T_B_O_belief)
+        assert x_dot_O.abs().max() > 0.01
+        torch.testing.assert_close(calls[0][1].double(), s * x_dot_O, rtol=1e-6, atol=1e-7)
+        seen[s] = calls[0]
+    torch.testing.assert_close(seen[2.0][0], seen[1.0][0], rtol=0, atol=0)  # same belief, same pose
+    torch.testing.assert_close(seen[2.0][1], 2.0 * seen[1.0][1], rtol=1e-6, atol=1e-7)
 
 def _ideal_cell():
     return CellConfig(sensor=QUIET, servo=ServoConfig(bandwidth_hz=400.0, damping_ratio=1.0, substeps=8, latency_cycles=0),
