@@ -27,6 +27,25 @@ def raw(tmp_path_factory):
     return p.read_bytes()
 
 
+
+def test_the_well_formed_file_loads_with_its_values(tmp_path, raw):
+    """Positive control for the tests below: the very bytes they cut or corrupt load, as a copy under another
+    name, and give back what was written (a loader that rejected every file would pass those tests alone)."""
+    p = tmp_path / "whole.hdf5"
+    p.write_bytes(raw)
+    ds = load_demos(p)
+    want = [_demo(300, i) for i in range(4)]
+    assert len(ds) == 4 and ds.keys == [f"demo_{i}" for i in range(4)]
+    assert ds.env_args["env_name"] == "toy_brick"
+    for d, w in zip(ds.demos, want):
+        for name in ("x", "x_dot", "f_h", "t"):
+            np.testing.assert_array_equal(getattr(d, name), getattr(w, name), err_msg=name)
+        assert d.f_h.dtype == np.float32 and d.t.dtype == np.float64
+        assert d.meta["seed"] == w.meta["seed"] and d.meta["task"] == "toy_brick" and d.meta["success"] is True
+        np.testing.assert_array_equal(d.meta["start_pose"], w.meta["start_pose"])
+    # the demos differ from one another, so a loader returning one demo four times fails too
+    assert not np.array_equal(ds.demos[0].f_h, ds.demos[1].f_h)
+
 @pytest.mark.parametrize("cut", [0.0, 0.001, 0.01, 0.1, 0.3, 0.6, 0.9, 0.99, 0.9999])
 def test_truncated_anywhere(tmp_path, raw, cut):
     p = tmp_path / "cut.hdf5"
