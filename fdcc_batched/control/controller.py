@@ -117,6 +117,14 @@ class FDCC:
         self._cycle = FusedCycle(robot, config, self._lo, self._hi) if self.fused else None
         self._gains = tuple(g if g.ndim == 2 else g[None] for g in (self._K, self._D, self._K_P, self._K_D))
 
+    def cycle_arguments(self) -> list:
+        """The leading arguments (chain, parameters, limits, gains) of the fused cycle's Warp function
+        :func:`~fdcc_batched.control.fused_cycle.cycle_func`, for a kernel that runs this controller's cycle inside
+        its own loop; only for a fused controller."""
+        if self._cycle is None:
+            raise ValueError("cycle_arguments needs the fused control kernel (a float64 robot, mapping 'fd' or 'jt')")
+        return self._cycle.leading_arguments(self._gains)
+
     def initial_state(self, q: torch.Tensor) -> ControllerState:
         """State at rest at the joint positions ``q`` ``(B, n)``."""
         q = self.robot.check_q(q)

@@ -174,8 +174,11 @@ def input_status(x_d: wp.array2d(dtype=f64), x_dot_d: wp.array2d(dtype=f64), f_d
 
 
 @functools.cache
-def _kernel(n: int):
-    """The control-cycle kernel for ``n`` joints."""
+def cycle_func(n: int):
+    """The control cycle of robot ``b`` for ``n`` joints as a Warp function: the kernel's body, with ``b`` its last
+    argument, so that a caller's kernel can run it inside a longer per-robot loop (the skill controller's fused
+    arm loop, ``skill_controller/arm_loop.py``). Outputs may alias their state inputs (``q_out`` ``state_q``,
+    ``q_dot_out`` ``state_q_dot``, ``f_n_out`` ``state_f_n``): a state is read before its output is written."""
     c = chain_funcs(n)
     c6 = chain_funcs(6)
     Vn = c.Vn
@@ -206,8 +209,8 @@ def _kernel(n: int):
         f_n_out: wp.array2d(dtype=f64),
         x_out: wp.array2d(dtype=f64),
         status_out: wp.array(dtype=wp.int8),
+        b: int,
     ):
-        b = wp.tid()
         zero = f64(0.0)
         code = input_status(x_d, x_dot_d, f_d, q, q_dot, f, lower, upper, prm, b)
         # each gain is (B, 6) per robot or (1, 6) shared
@@ -338,6 +341,43 @@ def _kernel(n: int):
                 f_n_out[b, k] = f_prev[k]
         status_out[b] = wp.int8(code)
 
+    return wp.func(fdcc_cycle, name=f"fdcc_control_cycle_func_n{n}", module=f"fdcc_batched.control.fused_cycle_n{n}")
+
+
+@functools.cache
+def _kernel(n: int):
+    """The control-cycle kernel for ``n`` joints: :func:`cycle_func` for robot ``wp.tid()``."""
+    cycle = cycle_func(n)
+
+    def fdcc_cycle(
+        chain: ChainData,
+        prm: CycleParams,
+        lower: wp.array(dtype=f64),
+        upper: wp.array(dtype=f64),
+        lo: wp.array(dtype=f64),
+        hi: wp.array(dtype=f64),
+        K: wp.array2d(dtype=f64),
+        D: wp.array2d(dtype=f64),
+        K_P: wp.array2d(dtype=f64),
+        K_D: wp.array2d(dtype=f64),
+        state_q: wp.array2d(dtype=f64),
+        state_q_dot: wp.array2d(dtype=f64),
+        state_f_n: wp.array2d(dtype=f64),
+        x_d: wp.array2d(dtype=f64),
+        x_dot_d: wp.array2d(dtype=f64),
+        f_d: wp.array2d(dtype=f64),
+        q: wp.array2d(dtype=f64),
+        q_dot: wp.array2d(dtype=f64),
+        f: wp.array2d(dtype=f64),
+        q_out: wp.array2d(dtype=f64),
+        q_dot_out: wp.array2d(dtype=f64),
+        f_n_out: wp.array2d(dtype=f64),
+        x_out: wp.array2d(dtype=f64),
+        status_out: wp.array(dtype=wp.int8),
+    ):
+        cycle(chain, prm, lower, upper, lo, hi, K, D, K_P, K_D, state_q, state_q_dot, state_f_n, x_d, x_dot_d, f_d,
+              q, q_dot, f, q_out, q_dot_out, f_n_out, x_out, status_out, wp.tid())
+
     key = f"fdcc_control_cycle_n{n}"
     return wp.Kernel(fdcc_cycle, key=key, module=wp.get_module(f"fdcc_batched.control.fused_cycle.{key}"))
 
@@ -377,6 +417,11 @@ class FusedCycle:
         self._config = config
         self._launch: dict[int, wp.Launch] = {}
         self._limits = [wp.from_torch(t.contiguous(), dtype=f64) for t in (robot.lower, robot.upper, lo, hi)]
+
+    def leading_arguments(self, gains: tuple[torch.Tensor, ...]) -> list:
+        """The arguments of :func:`cycle_func` before the per-robot arrays: chain, parameters, the four limit
+        arrays and ``gains`` ``K, D, K_P, K_D`` (each ``(B, 6)`` or ``(1, 6)`` float64)."""
+        return [self._chain, self._make_params(), *self._limits, *(wp.from_torch(g, dtype=f64) for g in gains)]
 
     def _make_params(self) -> CycleParams:
         config = self._config

@@ -97,8 +97,8 @@ def add_anchored_contact(
     return add_point_contact(sys, pc, n, r)
 
 
-@wp.kernel
-def frame_kernel(
+@wp.func
+def frame_world(
     # Model:
     passive: SdfShape,
     active: SdfShape,
@@ -110,8 +110,6 @@ def frame_kernel(
     f_h_in: wp.array(dtype=wp.spatial_vector),
     target_q_in: wp.array(dtype=wp.transform),
     target_qd_in: wp.array(dtype=wp.spatial_vector),
-    # In:
-    world_offset: wp.int32,
     # Data out (the state, status, previous depth and cluster cache are read too: updated in place):
     body_q_out: wp.array(dtype=wp.transform),
     body_qd_out: wp.array(dtype=wp.spatial_vector),
@@ -127,16 +125,17 @@ def frame_kernel(
     anchor_s_out: wp.array2d(dtype=wp.vec3),
     anchor_stamp_out: wp.array2d(dtype=wp.int32),
     clock_out: wp.array(dtype=wp.int32),
+    tid: int,
 ):
-    """One frame of world ``world_offset + tid`` (arrays are (B,), masks (B, clusters), anchors (B, samples):
-    active samples, then passive ones); a world whose status is not ``OK`` is skipped, a world that fails a
-    check gets its code and keeps its previous state.
+    """One frame of world ``tid`` (arrays are (B,), masks (B, clusters), anchors (B, samples): active samples,
+    then passive ones); a world whose status is not ``OK`` is skipped, a world that fails a check gets its code
+    and keeps its previous state. :data:`frame_kernel` runs it for every world; an arm loop that steps the
+    held part between its own stages (``skill_controller.arm_loop``) calls it per control cycle.
 
     Friction anchors (``contact.point_contact``): a sticking sample stores its spring's stretch and the
     substep's stamp (``clock + substep``); it is anchored in the next substep only if that stamp is the
     previous substep's, so a sample that left contact, or a world that was reset (its clock jumps), starts
     fresh without any array being cleared."""
-    tid = wp.tid() + world_offset
     if status_out[tid] != wp.static(Status.OK.value):
         return
     fh = f_h_in[tid]
@@ -317,17 +316,53 @@ def frame_kernel(
 
 
 @wp.kernel
-def import_target_kernel(
+def frame_kernel(
+    # Model:
+    passive: SdfShape,
+    active: SdfShape,
+    active_samples: Samples,
+    passive_samples: Samples,
+    prm: StepParams,
+    coupling: CouplingParams,
     # Data in:
+    f_h_in: wp.array(dtype=wp.spatial_vector),
+    target_q_in: wp.array(dtype=wp.transform),
+    target_qd_in: wp.array(dtype=wp.spatial_vector),
+    # In:
+    world_offset: wp.int32,
+    # Data out: see frame_world
+    body_q_out: wp.array(dtype=wp.transform),
+    body_qd_out: wp.array(dtype=wp.spatial_vector),
+    status_out: wp.array(dtype=wp.int32),
+    contact_wrench_out: wp.array(dtype=wp.spatial_vector),
+    max_depth_out: wp.array(dtype=wp.float32),
+    contact_count_out: wp.array(dtype=wp.int32),
+    cache_pose_out: wp.array(dtype=wp.transform),
+    cache_valid_out: wp.array(dtype=wp.int32),
+    active_masks_out: wp.array2d(dtype=wp.int32),
+    passive_masks_out: wp.array2d(dtype=wp.int32),
+    coupling_wrench_out: wp.array(dtype=wp.spatial_vector),
+    anchor_s_out: wp.array2d(dtype=wp.vec3),
+    anchor_stamp_out: wp.array2d(dtype=wp.int32),
+    clock_out: wp.array(dtype=wp.int32),
+):
+    """One frame (:func:`frame_world`) of world ``world_offset + tid``: a launch may cover one contiguous chunk."""
+    frame_world(passive, active, active_samples, passive_samples, prm, coupling, f_h_in, target_q_in, target_qd_in,
+                body_q_out, body_qd_out, status_out, contact_wrench_out, max_depth_out, contact_count_out,
+                cache_pose_out, cache_valid_out, active_masks_out, passive_masks_out, coupling_wrench_out,
+                anchor_s_out, anchor_stamp_out, clock_out, wp.tid() + world_offset)
+
+
+@wp.func
+def import_target(
     x_in: wp.array2d(dtype=wp.float32),
     x_dot_in: wp.array2d(dtype=wp.float32),
-    # Data out (status read too: only a running world is flagged):
     target_q_out: wp.array(dtype=wp.transform),
     target_qd_out: wp.array(dtype=wp.spatial_vector),
     status_out: wp.array(dtype=wp.int32),
+    tid: int,
 ):
-    """Coupling targets in thesis order -> Warp; a non-finite or non-unit target flags its world."""
-    tid = wp.tid()
+    """World ``tid``'s coupling target in thesis order -> Warp; a non-finite or non-unit target flags it."""
     ok = True
     for i in range(7):
         if not wp.isfinite(x_in[tid, i]):
@@ -342,3 +377,17 @@ def import_target_kernel(
         return
     target_q_out[tid] = transform_from_row(x_in, tid)
     target_qd_out[tid] = twist_from_row(x_dot_in, tid)
+
+
+@wp.kernel
+def import_target_kernel(
+    # Data in:
+    x_in: wp.array2d(dtype=wp.float32),
+    x_dot_in: wp.array2d(dtype=wp.float32),
+    # Data out (status read too: only a running world is flagged):
+    target_q_out: wp.array(dtype=wp.transform),
+    target_qd_out: wp.array(dtype=wp.spatial_vector),
+    status_out: wp.array(dtype=wp.int32),
+):
+    """Coupling targets in thesis order -> Warp (:func:`import_target` for every world)."""
+    import_target(x_in, x_dot_in, target_q_out, target_qd_out, status_out, wp.tid())
