@@ -2,6 +2,7 @@
 
 import csv
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -196,11 +197,33 @@ def test_eval_skill_script_on_a_tiny_checkpoint(tmp_path):
                 "progress=false", "eval.curves=true"])
     assert {"task", "rollouts", "success_rate", "median_time_s", "wall_s"} <= set(out)
     assert set(out["first_passage"]) == {"20mm", "10mm", "5mm", "2mm"}  # read off distance_curve.csv's curves
-    assert all(0.0 <= p["reached"] <= 1.0 for p in out["first_passage"].values())
-    assert out["task"] == "toy_brick" and out["rollouts"] == 5 and 0.0 <= out["success_rate"] <= 1.0
+    assert out["task"] == "toy_brick" and out["rollouts"] == 5
     assert json.loads((tmp_path / "eval" / "results.json").read_text()) == out
     with open(tmp_path / "eval" / "rollouts.csv") as fh:
-        assert len(list(csv.DictReader(fh))) == 5
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 5
+    # the figures agree with the per-rollout files they summarise (not merely lie in [0, 1]):
+    # success at the longest limit is time_to_success <= 0.3 s, its share the success rate
+    ok = [r["success_0.3s"] == "True" for r in rows]
+    assert ok == [float(r["time_to_success_s"]) <= 0.3 + 1e-9 for r in rows]
+    assert out["success_rate"] == pytest.approx(sum(ok) / 5)
+    assert out["limits"]["0.2s"]["successes"] == sum(r["success_0.2s"] == "True" for r in rows) <= sum(ok)
+    with open(tmp_path / "eval" / "distance_curve.csv") as fh:
+        curve = np.array([[float(v) for v in line] for line in list(csv.reader(fh))[1:]])
+    t, d_mm = curve[:, 0], curve[:, 1:]
+    np.testing.assert_allclose(t, [0.0, 0.1, 0.2, 0.3], atol=1e-9)
+    # the curve starts at each rollout's start distance and ends at its final distance (a failed rollout's)
+    start_mm = [1e3 * math.dist([float(r[f"start_{k}"]) for k in "xyz"], [0.0, 0.0, 0.0]) for r in rows]
+    np.testing.assert_allclose(d_mm[0], start_mm, atol=1e-3)
+    for j, r in enumerate(rows):
+        if r["status"] == "ok" and not ok[j]:
+            for lim, i in (("0.2s", 2), ("0.3s", 3)):
+                assert float(r[f"final_distance_mm_{lim}"]) == pytest.approx(d_mm[i, j], abs=1e-3)
+    # first passage: the share of curves that came within each distance, fewer the closer
+    for band, p in out["first_passage"].items():
+        assert p["reached"] == pytest.approx(float((d_mm <= float(band[:-2])).any(axis=0).mean())), band
+    reached = [out["first_passage"][b]["reached"] for b in ("20mm", "10mm", "5mm", "2mm")]
+    assert reached == sorted(reached, reverse=True)  # (first_passage's values: tests/test_plateaus.py)
     for key in ("boxplot_png", "distance_png", "rrd"):
         assert Path(out[key]).stat().st_size > 0
     assert out["window"] is None  # the thesis' inference: the state carried from the start
