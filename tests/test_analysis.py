@@ -10,6 +10,7 @@ import pytest
 
 from warp_assembly.demos import analysis
 from warp_assembly.demos.dataset import Demo, load_demos, make_env_args, write_demos
+from warp_assembly.demos.modes import force_modes
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = make_env_args("toy_brick", {"dt": 0.01})
@@ -140,7 +141,16 @@ def test_script_writes_every_figure_and_the_summary(dataset_path, tmp_path):
     assert res["same_start_exact"] is True and res["same_start_demos"] == ["demo_0", "demo_14", "demo_15", "demo_16"]
     assert res["dataset_size_mb"] == pytest.approx(dataset_path.stat().st_size / 2**20)
     assert 0 < res["frames_within_max_distance"] <= res["frames"]
-    assert res["force_modes"]["queries"] == 20 and 0.0 <= res["force_modes"]["bimodal_fraction"] <= 1.0
+    # the fixture's t_z is a +-2 N m square wave in every demo (two modes wherever demos of either sign meet),
+    # f_x unimodal noise about -20 N, the other axes zero: the modes are t_z's and only t_z's
+    modes = res["force_modes"]
+    assert modes["queries"] == 20 and modes["bimodal_fraction"] > 0.5
+    assert modes["by_axis"]["t_z"] == modes["bimodal_fraction"]
+    assert all(v == 0.0 for k, v in modes["by_axis"].items() if k != "t_z")
+    assert modes["null_fraction"] < 0.15  # Gaussian look-alikes of the same neighbourhoods: rarely bimodal
+    # the same figures as the library call on the same file
+    ref = force_modes(load_demos(dataset_path), 20, 8).to_dict()
+    assert modes["bimodal_fraction"] == pytest.approx(ref["bimodal_fraction"]) and modes["by_axis"] == ref["by_axis"]
 
 
 def test_creation_order_uses_trial_index_over_write_order(tmp_path):
