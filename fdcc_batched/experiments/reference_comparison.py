@@ -207,13 +207,16 @@ def _plot(curves: dict[str, np.ndarray], cfg: ReferenceComparisonConfig, path: P
     plt = pyplot()
     fig, axes = plt.subplots(2, len(cfg.robots), figsize=(5.2 * len(cfg.robots), 7.5), sharex=True, squeeze=False)
     names = [v["name"] for v in cfg.variants]
-    colours = plt.get_cmap("tab20")(np.linspace(0, 1, max(len(names), 2)))
+    colours = plt.get_cmap("tab10").colors
+    # the first variant (the reference) in thick black; ten colours, then the same colours dashed
+    styles = [dict(color="k", lw=2.4)] + [dict(color=colours[i % 10], lw=1.3, ls="-" if i < 10 else "--")
+                                           for i in range(len(names) - 1)]
     for j, r in enumerate(cfg.robots):
-        for c, name in zip(colours, names):
+        for style, name in zip(styles, names):
             t = curves[f"{r}/{name}/t"]
-            axes[0, j].semilogy(t, np.maximum(curves[f"{r}/{name}/median_position_error_m"], 1e-7), color=c, lw=1.2,
-                                label=name)
-            axes[1, j].plot(t, curves[f"{r}/{name}/settled_fraction"], color=c, lw=1.2, label=name)
+            axes[0, j].semilogy(t, np.maximum(curves[f"{r}/{name}/median_position_error_m"], 1e-7), label=name,
+                                **style)
+            axes[1, j].plot(t, curves[f"{r}/{name}/settled_fraction"], label=name, **style)
         axes[0, j].axhline(cfg.position_tol, color="k", lw=0.6, ls=":")
         axes[0, j].set(title=f"{r} ({CONTROL_RATES_HZ[r]:g} Hz, {cfg.starts} starts)",
                        ylabel="median position error [m]")
