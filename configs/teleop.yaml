@@ -25,9 +25,12 @@ session:
   valid_fraction: 0.1
   view_every: 2
 
-viewer:
-  spawn: true          # open the Rerun viewer
-  save_rrd: true       # also keep teleop.rrd in the run folder
+viewer:                # the session is always recorded to teleop.rrd in the run folder; the live view:
+  mode: auto           # auto | native | web | none. auto: the native Rerun viewer where there is a display and
+                       # its executable, else the web viewer served from here (URL printed), else none
+  bind_ip: 127.0.0.1   # web: 127.0.0.1 serves this machine (SSH: forward the two ports); 0.0.0.0 serves all
+  web_port: 9090       # web: the viewer page; a taken port is replaced by a free one (0: any free port)
+  grpc_port: 9876      # the stream the viewer reads (native: a viewer already listening there is reused)
 
 hydra:
   run:

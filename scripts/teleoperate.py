@@ -3,11 +3,14 @@
     python scripts/teleoperate.py input=spacemouse n_demos=20 dataset=data/my_demos.hdf5
 
 Each successful demonstration is appended to ``dataset`` at once; the run folder gets results.json
-(one line per attempt) and teleop.rrd.
+(every attempt's outcome, written when the session ends) and teleop.rrd (the whole session, whatever
+the live view). The terminal shows the device's key map, where the live view is (``viewer.mode``:
+auto, native, web, none) and a live status line; stdout gets one JSON line at the end.
 """
 
 import json
 import os
+import sys
 from pathlib import Path
 
 import hydra
@@ -16,8 +19,8 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
 from warp_assembly.demos.dataset import make_env_args
-from warp_assembly.demos.teach_device import KeyboardDevice, SpaceMouseDevice, TeachDeviceModel
-from warp_assembly.demos.teleop import RerunViewer, SessionConfig, run_session, task_scene_logger
+from warp_assembly.demos.teach_device import KeyboardDevice, SpaceMouseDevice, TeachDeviceModel, controls_help
+from warp_assembly.demos.teleop import RerunViewer, SessionConfig, TerminalStatus, run_session, task_scene_logger
 from warp_assembly.sim import AssemblySim
 from warp_assembly.tasks.library import make_task
 
@@ -37,26 +40,41 @@ def main(cfg: DictConfig) -> None:
     )  # fmt: skip
     if cfg.input not in ("spacemouse", "keyboard"):
         raise ValueError(f"input must be 'spacemouse' or 'keyboard', got {cfg.input!r}")
-    device = SpaceMouseDevice() if cfg.input == "spacemouse" else KeyboardDevice(step=td.keyboard_step)
+    v = cfg.viewer
     viewer = RerunViewer(
-        spawn=cfg.viewer.spawn, save_path=out / "teleop.rrd" if cfg.viewer.save_rrd else None, log_scene=task_scene_logger(task)
-    )
+        mode=v.mode, save_path=out / "teleop.rrd", log_scene=task_scene_logger(task),
+        bind_ip=v.bind_ip, web_port=v.web_port, grpc_port=v.grpc_port,
+    )  # fmt: skip
     session = SessionConfig(seed=cfg.seed, **OmegaConf.to_container(cfg.session))
     dataset = Path(to_absolute_path(cfg.dataset))
+    # opened last: it puts the terminal in cbreak mode, which close() must undo whatever happens after
+    device = SpaceMouseDevice() if cfg.input == "spacemouse" else KeyboardDevice(step=td.keyboard_step)
+    status = TerminalStatus(cfg.n_demos)
+    start = "recording starts when the device leaves rest" if session.wait_for_motion else "recording starts at once"
+    print(
+        f"{controls_help(device, model)}\n{viewer.live.describe()}\n"
+        f"dataset: {dataset} (each kept demonstration is appended at once); {start}; "
+        f"an attempt is discarded after {session.max_duration_s:g} s",
+        file=sys.stderr, flush=True,
+    )  # fmt: skip
     try:
         outcomes = run_session(
             sim, task, model, device, dataset, make_env_args(task.name, task.sim_params.to_dict()),
-            n_demos=cfg.n_demos, cfg=session, viewer=viewer,
+            n_demos=cfg.n_demos, cfg=session, viewer=[status, viewer],
         )  # fmt: skip
     finally:
         device.close()
+        viewer.close()
     results = {
         "dataset": os.fspath(dataset),
         "kept": sum(o.kept for o in outcomes),
+        "tried": sum(o.started for o in outcomes),
+        "viewer": {"mode": viewer.live.mode, "url": viewer.live.url, "notes": list(viewer.live.notes)},
+        "recording": os.fspath(out / "teleop.rrd"),
         "attempts": [{"reason": o.reason, "frames": o.frames} for o in outcomes],
     }
     (out / "results.json").write_text(json.dumps(results, indent=2))
-    print(json.dumps({k: results[k] for k in ("dataset", "kept")}))
+    print(json.dumps({k: results[k] for k in ("dataset", "kept", "tried")}))
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+import rerun as rr
 import torch
 
 from warp_assembly.demos.dataset import load_demos, make_env_args
@@ -20,7 +21,7 @@ from warp_assembly.demos.teach_device import (
     displacement_to_wrench,
     make_input_device,
 )
-from warp_assembly.demos.teleop import RerunViewer, SessionConfig, record_demo, run_session
+from warp_assembly.demos.teleop import TRAIL_PIECE, RerunViewer, SessionConfig, TerminalStatus, record_demo, run_session
 
 BOUND = torch.tensor([34.0, 34.0, 34.0, 3.4, 3.4, 3.4])
 
@@ -103,6 +104,19 @@ def test_keyboard_mapper_latches_steps():
     assert r.events == {"abort"} and not r.displacement.any()  # abort also returns to rest
     assert m.reading().events == frozenset()  # events are delivered once
     m.feed("q")
+    assert m.reading().events == {"quit"}
+    m.feed("dd")
+    m.rest()
+    assert not m.reading().displacement.any()
+
+
+def test_arrow_and_function_keys_do_not_quit():
+    m = KeyboardMapper(step=0.25)
+    m.feed("\x1b[A\x1bOB" + "d" + "\x1b[1;5C\x1b[15~" + "w")  # up, down (SS3), d, ctrl-right, F5, w
+    r = m.reading()
+    assert r.events == frozenset()
+    np.testing.assert_allclose(r.displacement, [0.25, 0.25, 0, 0, 0, 0])
+    m.feed("\x1b")  # Esc alone quits
     assert m.reading().events == {"quit"}
 
 
@@ -308,10 +322,101 @@ def test_realtime_pacing_sleeps_one_frame_per_step():
 
 def test_rerun_viewer_writes_a_recording(tmp_path):
     rrd = tmp_path / "teleop.rrd"
-    viewer = RerunViewer(spawn=False, save_path=rrd)
+    viewer = RerunViewer(mode="none", save_path=rrd)
+    assert viewer.live.mode == "none" and viewer.live.rrd_path == str(rrd)
     outcomes = run_session(
         FakeSim(), FakeTask(), TeachDeviceModel.from_bounds(), FakeDevice(pushing_script(100)), tmp_path / "d.h5", ENV,
         n_demos=1, cfg=FAST, viewer=viewer,
     )  # fmt: skip
+    viewer.close()
     assert outcomes[0].kept
     assert rrd.stat().st_size > 1000
+
+
+def test_rerun_viewer_trail_is_whole_and_each_frame_logs_a_bounded_piece(tmp_path):
+    viewer = RerunViewer(mode="none", save_path=tmp_path / "trail.rrd")
+    strips, cleared, real_log = {}, [], viewer.rec.log
+
+    def spy(path, entity, **kwargs):
+        if path.startswith("world/trail/") and isinstance(entity, rr.Clear):
+            cleared.append(path)
+        elif path.startswith("world/trail/"):
+            strips[path] = np.asarray(entity.strips.as_arrow_array().to_pylist()[0])
+            assert len(strips[path]) <= TRAIL_PIECE + 1  # not the whole trail every frame
+        return real_log(path, entity, **kwargs)
+
+    viewer.rec.log = spy
+    xs = np.cumsum(np.random.default_rng(0).normal(size=(2 * TRAIL_PIECE + 37, 3)), axis=0) * 1e-4
+    viewer.start_demo(0, np.r_[xs[0], 1, 0, 0, 0])
+    for k, p in enumerate(xs):
+        viewer.log_frame(0.01 * k, np.r_[p, 1, 0, 0, 0], np.zeros(6), float(np.linalg.norm(p)))
+    assert not cleared
+    viewer.start_demo(1, np.r_[xs[0], 1, 0, 0, 0])  # the next attempt starts without the last one's trail
+    assert cleared == ["world/trail/0", "world/trail/1", "world/trail/2"]
+    viewer.close()
+    pieces = [strips[f"world/trail/{j}"] for j in range(3)]
+    assert sorted(strips) == ["world/trail/0", "world/trail/1", "world/trail/2"]
+    # consecutive pieces share their joining point, so the drawn line has no gaps
+    np.testing.assert_allclose(np.concatenate([pieces[0]] + [p[1:] for p in pieces[1:]]), xs, atol=1e-7)
+
+
+class LatchingScript:
+    """A keyboard without a terminal: read ``k`` types ``keys[k]`` into a KeyboardMapper; then it quits."""
+
+    name = "latching"
+
+    def __init__(self, keys):
+        self.keys, self.mapper, self.reads = list(keys), KeyboardMapper(step=0.25), 0
+
+    def read(self):
+        self.mapper.feed(self.keys[self.reads] if self.reads < len(self.keys) else "q")
+        self.reads += 1
+        return self.mapper.reading()
+
+    def rest(self):
+        self.mapper.rest()
+
+    def close(self):
+        pass
+
+
+def test_a_latched_push_does_not_start_the_next_attempt(tmp_path):
+    # "a" latches a push towards the goal; after the first success the session rests the device, so the
+    # next attempt waits (and the script's end quits it) instead of recording the same push again
+    device = LatchingScript(["", "a"] + [""] * 400)
+    outcomes = run_session(FakeSim(), FakeTask(), TeachDeviceModel.from_bounds(), device, tmp_path / "l.h5", ENV, n_demos=2, cfg=FAST)
+    assert [(o.reason, o.frames > 0) for o in outcomes] == [("success", True), ("quit", False)]
+    assert [o.started for o in outcomes] == [True, False]
+
+
+class Broken:
+    """A viewer whose connection is gone: it raises on every frame and at every attempt's end."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def start_demo(self, index, start_pose):
+        pass
+
+    def log_frame(self, t, x, f_h, goal_distance):
+        self.calls += 1
+        raise RuntimeError("gRPC has been unable to connect for 6s")
+
+    def end_demo(self, outcome):
+        raise RuntimeError("gRPC has been unable to connect for 6s")
+
+
+def test_a_failing_viewer_loses_no_demonstration(tmp_path, capsys):
+    path, broken = tmp_path / "v.h5", Broken()
+    status = TerminalStatus(2, live=False)
+    outcomes = run_session(
+        FakeSim(), FakeTask(), TeachDeviceModel.from_bounds(), FakeDevice(pushing_script(300)), path, ENV,
+        n_demos=2, cfg=FAST, viewer=[broken, status],
+    )  # fmt: skip
+    assert [o.reason for o in outcomes] == ["success", "success"]
+    assert load_demos(path).keys == ["demo_0", "demo_1"]
+    assert broken.calls == 1  # dropped at its first failure, for the whole session
+    assert (status.kept, status.tried) == (2, 2)  # the healthy viewer saw every attempt
+    err = capsys.readouterr().err
+    assert err.count("viewer Broken failed (RuntimeError: gRPC has been unable to connect") == 1
+    assert "recording goes on without it" in err

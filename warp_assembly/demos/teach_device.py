@@ -132,6 +132,15 @@ class InputDevice(Protocol):
         """Current displacement and the events since the last read; never blocks."""
         ...
 
+    def rest(self) -> None:
+        """Return to rest before a new attempt.
+
+        A latching device (the keyboard) would otherwise carry the last attempt's push into the next
+        one, which then starts recording before the operator has seen its start pose; sprung devices
+        and scripts rest on their own, so theirs does nothing.
+        """
+        ...
+
     def close(self) -> None:
         """Release the device (idempotent)."""
         ...
@@ -163,6 +172,9 @@ class FakeDevice:
             return DeviceReading(np.zeros(6), frozenset({"quit"}))
         return DeviceReading(self._script[i].copy(), self._events.get(i, frozenset()))
 
+    def rest(self) -> None:
+        """Nothing: the script says where the device is."""
+
     def close(self) -> None:
         pass
 
@@ -179,6 +191,7 @@ KEYMAP = {
 }  # fmt: skip
 KEY_EVENTS = {"b": "abort", "q": "quit", "\x1b": "quit"}
 KEY_REST = " "
+AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 
 
 class KeyboardMapper:
@@ -192,8 +205,21 @@ class KeyboardMapper:
         self._events: set[str] = set()
 
     def feed(self, chars: str) -> None:
-        """Apply typed characters in order; unknown keys are ignored."""
-        for c in chars:
+        """Apply typed characters in order; unknown keys are ignored.
+
+        Esc quits, but an escape sequence (an arrow or function key: Esc, then ``[`` or ``O``, up to
+        its final byte, all in one read) is an unknown key: reaching for the arrows must not end a session.
+        """
+        i = 0
+        while i < len(chars):
+            c = chars[i]
+            i += 1
+            if c == "\x1b" and i < len(chars) and chars[i] in "[O":
+                i += 1
+                while i < len(chars) and not "\x40" <= chars[i] <= "\x7e":
+                    i += 1
+                i += 1  # the final byte
+                continue
             if c in KEYMAP:
                 axis, sign = KEYMAP[c]
                 self._d[axis] = np.clip(self._d[axis] + sign * self.step, -1.0, 1.0)
@@ -208,6 +234,10 @@ class KeyboardMapper:
         """Current displacement and the events fed since the previous call."""
         events, self._events = frozenset(self._events), set()
         return DeviceReading(self._d.copy(), events)
+
+    def rest(self) -> None:
+        """Zero the latched displacement; events not yet read are kept."""
+        self._d[:] = 0.0
 
 
 class KeyboardDevice:
@@ -230,6 +260,11 @@ class KeyboardDevice:
             self._saved = termios.tcgetattr(self._fd)
             tty.setcbreak(self._fd)
 
+    @property
+    def step(self) -> float:
+        """Displacement added per key press (normalised)."""
+        return self._mapper.step
+
     def read(self) -> DeviceReading:
         while select.select([self._fd], [], [], 0.0)[0]:
             chunk = os.read(self._fd, 1024)
@@ -238,6 +273,10 @@ class KeyboardDevice:
                 break
             self._mapper.feed(chunk.decode("utf-8", errors="ignore"))
         return self._mapper.reading()
+
+    def rest(self) -> None:
+        """Zero the latched displacement (keys already typed but not read still apply)."""
+        self._mapper.rest()
 
     def close(self) -> None:
         if self._saved is not None:
@@ -281,6 +320,11 @@ class SpaceMouseDevice:
             raise RuntimeError("pyspacemouse found no SpaceMouse: is it plugged in and readable (udev rules)?")
         self._pressed = np.zeros(len(self._button_events), dtype=bool)
 
+    @property
+    def button_events(self) -> tuple[str, ...]:
+        """The event each button emits, by button index."""
+        return self._button_events
+
     def read(self) -> DeviceReading:
         reader = self._handle if hasattr(self._handle, "read") else self._lib
         state = reader.read()
@@ -293,11 +337,49 @@ class SpaceMouseDevice:
         self._pressed = buttons
         return DeviceReading(d, events)
 
+    def rest(self) -> None:
+        """Nothing: the cap springs back by itself."""
+
     def close(self) -> None:
         if self._handle is not None:
             closer = self._handle if hasattr(self._handle, "close") else self._lib
             closer.close()
             self._handle = None
+
+
+def controls_help(device: InputDevice, model: TeachDeviceModel) -> str:
+    """The operator's key map (or button map) for ``device``, with the wrench each input commands.
+
+    Built from ``KEYMAP``/``KEY_EVENTS`` and ``model`` so it cannot drift from what the keys do.
+    """
+    bound = model.bound.tolist()
+    if isinstance(device, KeyboardDevice):
+        step = device.step
+        # one press on each axis alone, through the deadband and bound, as the session commands it
+        per_press = model(step * torch.eye(6)).diagonal().abs().tolist()
+        keys = {(axis, sign): key for key, (axis, sign) in KEYMAP.items()}
+        lines = [
+            (
+                f"keyboard teach device: each press adds {step:g} of full deflection to an axis and latches "
+                "(a terminal reports no key release)"
+            ),
+        ]
+        for label, axes, unit in (("move  ", range(3), "N"), ("rotate", range(3, 6), "N m")):
+            pairs = "   ".join(f"{AXIS_NAMES[a][-1]}: {keys[(a, -1.0)]} - {keys[(a, 1.0)]} +" for a in axes)
+            lines.append(f"  {label} {pairs}    ({per_press[axes[0]]:.3g} {unit} per press, bound {bound[axes[0]]:g} {unit})")
+        quit_keys = " or ".join("Esc" if k == "\x1b" else k for k, e in KEY_EVENTS.items() if e == "quit")
+        abort_key = next(k for k, e in KEY_EVENTS.items() if e == "abort")
+        lines.append(
+            f"  space: rest    {abort_key}: abort (discard this attempt)    {quit_keys}: quit (kept demonstrations stay saved)"
+        )
+        return "\n".join(lines)
+    if isinstance(device, SpaceMouseDevice):
+        buttons = "   ".join(f"button {i}: {e}" for i, e in enumerate(device.button_events))
+        return (
+            f"SpaceMouse teach device: push and twist the cap (full deflection: {bound[0]:g} N, {bound[3]:g} N m)\n"
+            f"  {buttons}    (abort discards this attempt; quit ends the session, kept demonstrations stay saved)"
+        )
+    return f"{device.name} teach device (bounds {bound[0]:g} N, {bound[3]:g} N m)"
 
 
 def make_input_device(kind: str, **kwargs: Any) -> InputDevice:
