@@ -2,6 +2,7 @@
 defaults:
   - task: toy_brick      # configs/task/: task=peg_in_hole | satellite_cube | mesh_pair
   - _self_
+verbose: false         # true: Warp's banner, module loads and driver warnings (errors always show)
 
 task_kwargs: {}          # extra keyword arguments for make_task, over the task config's kwargs
 device: cpu            # simulator device ("cuda:0" where there is one)

@@ -18,6 +18,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
+from assembly_common.warp_runtime import init_warp
 from warp_assembly.demos.dataset import make_env_args
 from warp_assembly.demos.teach_device import KeyboardDevice, SpaceMouseDevice, TeachDeviceModel, controls_help
 from warp_assembly.demos.teleop import RerunViewer, SessionConfig, TerminalStatus, run_session, task_scene_logger
@@ -27,6 +28,7 @@ from warp_assembly.tasks.library import make_task
 
 @hydra.main(config_path="../configs", config_name="teleop", version_base=None)
 def main(cfg: DictConfig) -> None:
+    init_warp(bool(cfg.get("verbose", False)))
     out = Path(HydraConfig.get().runtime.output_dir)
     # the task group (configs/task/) gives name and kwargs; task_kwargs adds or overrides some
     kwargs = {**OmegaConf.to_container(cfg.task.kwargs, resolve=True), **OmegaConf.to_container(cfg.task_kwargs)}

@@ -139,6 +139,7 @@ HYDRA_SMOKE = {
     "eval_skill_controller.py": {"trials": "2", "batch": "2", "time_limit": "0.1", "record_worlds": "1",
                                  "progress": "false", "threads": "1"},
     "analyze_dataset.py": {},
+    "export_robomimic.py": {},
     "memory_loss.py": {"seeds": "[0]", "memories": "[1,5]", "threads": "1"},  # the memory-sweep fixture's models
     "loss_split.py": {"threads": "1"},
     "fit_contact_params.py": {"fit.iterations": "2", "case.frames": "10"},
@@ -248,21 +249,32 @@ def smoke(command: Command, fx: Fixtures, n: int) -> list[str]:
 # ---------------------------------------------------------------------------------------------- jobs
 
 def write_dataset(path: Path) -> None:
-    """A small toy-brick dataset (synthetic demonstrations, robomimic layout with every mask)."""
+    """A small toy-brick dataset (synthetic demonstrations, robomimic layout with every mask, the device's action
+    scale as the recorder stores it)."""
     from skill_model.synthetic import synthetic_demos
-    from warp_assembly.demos.dataset import Demo, make_env_args, write_demos
+    from warp_assembly.demos.dataset import Demo, action_scale_from_limits, make_env_args, write_demos
     from warp_assembly.tasks.library import make_task
 
     task = make_task("toy_brick")
+    scale = action_scale_from_limits(task.force_limit, task.torque_limit)
     demos = [Demo(x=d.x, x_dot=d.x_dot, f_h=d.f_h, t=d.t,
-                  meta={"task": "toy_brick", "start_pose": d.x[0], "seed": i, "success": True})
+                  meta={"task": "toy_brick", "start_pose": d.x[0], "seed": i, "success": True, "action_scale": scale})
              for i, d in enumerate(synthetic_demos(12, seed=0, min_steps=120, max_steps=200))]
     write_demos(path, demos, make_env_args("toy_brick", task.sim_params.to_dict()), valid_fraction=0.25, seed=0)
 
 
+_NUMBERS = re.compile(r"^[-+]?\d+\.?\d*(e[-+]?\d+)?(,[-+]?\d+\.?\d*(e[-+]?\d+)?)*$")
+
+
 def job_key(argv: list[str], fx: Fixtures) -> str:
-    """Identity of a smoke run: its arguments without the output folders (which differ per command)."""
-    return json.dumps([a for a in argv if not a.startswith(("hydra.run.dir=", "hydra.sweep.dir="))
+    """Identity of a smoke run: its arguments without the output folders (which differ per command), and
+    with the numbers of ``key=number`` overrides as ``#``: commands that differ only in a seed, a gain or a
+    count take the same code path at smoke size, so one of them runs for all."""
+    def general(arg: str) -> str:
+        key, _, value = arg.partition("=")
+        return f"{key}=#" if value and _NUMBERS.match(value) else arg
+
+    return json.dumps([general(a) for a in argv if not a.startswith(("hydra.run.dir=", "hydra.sweep.dir="))
                        and str(fx.scratch) not in a])
 
 
@@ -298,10 +310,152 @@ def build_jobs(tmp: Path, commands: list[Command]) -> tuple[list[dict], dict[str
     return jobs, seen, fx
 
 
+# ---------------------------------------------------------------------------------------------- known values
+
+def _overrides(argv: list[str]) -> dict[str, str]:
+    """``key=value`` (Hydra) and ``--key value`` (argparse) arguments of a smoke run, as strings."""
+    out, args = {}, argv[1:]
+    for i, a in enumerate(args):
+        if a.startswith("--") and i + 1 < len(args) and not args[i + 1].startswith("--"):
+            out[a] = args[i + 1]
+        elif "=" in a and not a.startswith("-"):
+            k, v = a.split("=", 1)
+            out[k.lstrip("+~")] = v
+    return out
+
+
+def _run_config(over: dict[str, str]) -> dict:
+    """The resolved config a Hydra run saved in its folder (``.hydra/config.yaml``)."""
+    import yaml
+
+    return yaml.safe_load((Path(over["hydra.run.dir"]) / ".hydra" / "config.yaml").read_text())
+
+
+def _demos_in(path: str) -> int:
+    from warp_assembly.demos.dataset import load_demos
+
+    return len(load_demos(Path(path)))
+
+
+def _expect(cond: bool, what: str) -> str | None:
+    return None if cond else what
+
+
+def known_value(argv: list[str], last_line: str) -> str | None:
+    """One value each documented command's smoke run must have produced, known from its arguments or an
+    oracle (the dataset it read, its own saved config); ``None`` when it holds, else what is wrong."""
+    script, over = argv[0], _overrides(argv)
+    try:
+        js = json.loads(last_line)
+    except json.JSONDecodeError:  # the control experiments print a dict's repr; their results.json is read
+        js = None
+    run = Path(over["hydra.run.dir"]) if "hydra.run.dir" in over else None
+    res = json.loads((run / "results.json").read_text()) if run and (run / "results.json").is_file() else js
+    if res is None and script not in ("replay.py",):
+        return f"{script} left no results.json and printed no JSON last line (last line: {last_line[:200]!r})"
+    if script == "train_skill.py":
+        return _expect(res["train_demos"] + res["valid_demos"] == _demos_in(over["dataset"]),
+                       f"train + valid demos {res['train_demos']} + {res['valid_demos']} != the dataset's")
+    if script == "eval_skill.py":
+        if "--config-name" in argv and run is None:  # a sweep: its last job printed the line
+            return _expect(js is not None and js["rollouts"] == int(over.get("eval.rollouts", js["rollouts"])),
+                           f"sweep job rollouts {js and js.get('rollouts')} != eval.rollouts")
+        return _expect(res["rollouts"] == int(over["eval.rollouts"]) and res["task"] == over.get("task", res["task"]),
+                       f"rollouts {res['rollouts']} / task {res['task']} != {over.get('eval.rollouts')} / {over.get('task')}")
+    if script == "eval_skill_controller.py":
+        return _expect(res["trials"] == int(over["trials"]) and res["task"] == over.get("task", "toy_brick"),
+                       f"trials {res['trials']} / task {res['task']} != the arguments'")
+    if script == "simulate.py":
+        frames = round(float(over["duration_s"]) / 0.01)
+        return _expect(res["worlds"] == int(over["num_worlds"]) and res["frames"] == frames and res["unstable"] == {},
+                       f"worlds {res['worlds']}, frames {res['frames']} (expected {over['num_worlds']}, {frames}), "
+                       f"unstable {res['unstable']}")
+    if script == "record_demos.py":
+        return _expect(res["demos"] == int(over["num_demos"]) == _demos_in(res["dataset"]),
+                       f"recorded {res['demos']} demos, asked for {over['num_demos']}")
+    if script == "analyze_dataset.py":
+        dataset = next(a for a in argv[1:] if a.endswith((".hdf5", ".h5")) and "=" not in a)
+        q = res["duration_quartiles_s"]
+        return _expect(res["demos"] == _demos_in(dataset) and q[0] <= q[1] <= q[2],
+                       f"{res['demos']} demos, quartiles {q}")
+    if script == "fit_contact_params.py":  # even two iterations move the fit toward the hidden truth
+        return _expect(abs(res["fitted"] - res["true"]) < abs(res["initial"] - res["true"]),
+                       f"fitted {res['fitted']} is no nearer the truth {res['true']} than the start {res['initial']}")
+    if script == "fuzz_sim.py":
+        return _expect(res["failure"] is None and res["substeps"] > 0, f"the fuzzer found {res['failure']}")
+    if script == "plot_sweep.py":
+        sweep = Path(argv[1])
+        jobs = len({p.parent for p in sweep.rglob("results.json")})
+        return _expect(res["jobs"] == jobs == len(res["success_rate"]), f"{res['jobs']} jobs gathered of {jobs}")
+    if script == "reproduce.py":
+        return _expect(res["failed"] == [] and res["findings"] > 0, f"failed jobs {res['failed']}")
+    if script == "memory_loss.py":
+        memories = {str(m) for m in json.loads(over["memories"])}
+        return _expect(set(res["loss"]) == memories == set(res["carried_loss"]), f"losses for {sorted(res['loss'])}")
+    if script == "loss_split.py":
+        return _expect(all(0.0 <= v <= 1.0 for v in js.values()) and len(js) == len(over["sweep_dirs"].split(",")),
+                       f"let-go shares {js}")
+    if script == "replay.py":
+        out = Path(over.get("--out") or next(a for a in argv if a.endswith(".rrd")))
+        return _expect(out.is_file() and out.read_bytes()[:4] == b"RRF2", f"{out} is not a Rerun recording")
+    if script in ("bench_sim.py", "bench_skill_eval.py"):
+        return _expect(res["worlds"] == int(over["--worlds"]) and res["threads"] >= 1, f"worlds {res['worlds']}")
+    if script == "bench_skill_controller.py":
+        return _expect(res["arms"] == int(over["--arms"]) and res["arm_cycles_per_s"] > 0, f"arms {res['arms']}")
+    if script == "bench_train.py":
+        return _expect(res["memory"] == int(over["--memory"]) and res["batch_size"] == int(over["--batch-size"])
+                       and res["parameters"] <= int(over["--budget"]), f"memory/batch/parameters {res}")
+    if script.startswith("bench_"):  # the fdcc and mesh benchmarks: every figure a finite positive number
+        import math
+        numbers = [v for v in res.values() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        return _expect(numbers and all(math.isfinite(v) and v >= 0 for v in numbers), f"figures {res}")
+    if script.startswith("study_"):
+        cfg = _run_config(over)
+        return _expect(set(res["robots"]) == set(cfg["robots"]), f"robots {sorted(res['robots'])} != {cfg['robots']}")
+    if script == "exp_stability_map.py":
+        rates = [k for k in res if k.endswith("Hz")]
+        n = len(res["gains"]) * len(res["stiffness_N_per_m"])
+        return _expect(res["robots_per_rate"] == n and rates and all(
+            sum(res[r]["class_counts"].values()) == n for r in rates), f"class counts do not add up to {n} robots")
+    if script in ("exp_fig5_15_waypoints.py", "exp_fig5_17_singularity.py"):
+        cfg = _run_config(over)
+        return _expect(set(cfg["mappings"]) <= set(res), f"mappings {cfg['mappings']} missing from {sorted(res)}")
+    if script == "exp_fig5_16_tracking.py":
+        cfg = _run_config(over)
+        return _expect(set(res) <= {f"k_p={k:g}" for k in cfg["k_p"]} and res, f"gains {sorted(res)} vs {cfg['k_p']}")
+    if script == "exp_fig5_18_sliding.py":
+        cfg = _run_config(over)
+        return _expect(0 < res["duration_s"] <= cfg["duration"], f"duration {res['duration_s']} of {cfg['duration']}")
+    if script == "exp_fig5_19_compliance.py":
+        cfg = _run_config(over)
+        return _expect(len(res["pushes"]) <= len(cfg["pushes"]), f"{len(res['pushes'])} pushes of {len(cfg['pushes'])}")
+    return f"no known value is checked for {script}: add one to tests/doc_commands.py:known_value"
+
+
 # ---------------------------------------------------------------------------------------------- runner
 
-def run_in_process(argv: list[str]) -> tuple[bool, str, float]:
-    """Run ``scripts/<argv[0]>`` with ``argv[1:]`` as ``python`` would (``__main__``); (ok, error, seconds)."""
+class _Tee:
+    """stdout that is also kept, so that a job's last printed line (its JSON summary) can be checked."""
+
+    def __init__(self, stream):
+        self.stream, self.parts = stream, []
+
+    def write(self, text: str) -> int:
+        self.parts.append(text)
+        return self.stream.write(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def last_line(self) -> str:
+        lines = "".join(self.parts).strip().splitlines()
+        return lines[-1] if lines else ""
+
+
+def run_in_process(argv: list[str]) -> tuple[bool, str, float, str]:
+    """Run ``scripts/<argv[0]>`` with ``argv[1:]`` as ``python`` would (``__main__``); (ok, error, seconds,
+    the last line it printed)."""
+    import contextlib
     import runpy
 
     from hydra.core.global_hydra import GlobalHydra
@@ -309,16 +463,18 @@ def run_in_process(argv: list[str]) -> tuple[bool, str, float]:
     script = str(ROOT / "scripts" / argv[0])
     old_argv = sys.argv
     sys.argv = [script, *argv[1:]]
+    tee = _Tee(sys.stdout)
     t0 = time.perf_counter()
     try:
         GlobalHydra.instance().clear()
-        runpy.run_path(script, run_name="__main__")
-        return True, "", time.perf_counter() - t0
+        with contextlib.redirect_stdout(tee):
+            runpy.run_path(script, run_name="__main__")
+        return True, "", time.perf_counter() - t0, tee.last_line()
     except SystemExit as exc:  # argparse/hydra exit codes; Hydra exits 1 after printing the error
         ok = exc.code in (0, None)
-        return ok, "" if ok else f"SystemExit({exc.code})", time.perf_counter() - t0
+        return ok, "" if ok else f"SystemExit({exc.code})", time.perf_counter() - t0, tee.last_line()
     except BaseException:  # noqa: BLE001 - every failure is reported, the next job still runs
-        return False, traceback.format_exc()[-4000:], time.perf_counter() - t0
+        return False, traceback.format_exc()[-4000:], time.perf_counter() - t0, tee.last_line()
     finally:
         sys.argv = old_argv
         GlobalHydra.instance().clear()
@@ -337,8 +493,8 @@ def main(jobs_path: str, results_path: str) -> None:
     os.chdir(ROOT)  # the documents say "from the repository root"; every output path is absolute
     results = []
     for job in jobs:
-        ok, err, dt = run_in_process(job["argv"])
-        results.append({**job, "ok": ok, "error": err, "seconds": round(dt, 2)})
+        ok, err, dt, last = run_in_process(job["argv"])
+        results.append({**job, "ok": ok, "error": err, "seconds": round(dt, 2), "last_line": last})
         print(f"{'ok ' if ok else 'FAIL'} {dt:6.1f}s {job['text']}", flush=True)
         Path(results_path).write_text(json.dumps(results, indent=1))
 

@@ -70,3 +70,5 @@ def test_documented_command_runs(results, i):
     argv = dc.smoke(command, fx, i)
     r = done[seen[dc.job_key(argv, fx)]]
     assert r["ok"], f"{command.source}: {command.text}\nran as: {' '.join(r['argv'])}\n{r['error']}"
+    wrong = dc.known_value(r["argv"], r["last_line"])
+    assert wrong is None, f"{command.source}: {command.text}\nran as: {' '.join(r['argv'])}\n{wrong}"
