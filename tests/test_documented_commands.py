@@ -59,7 +59,7 @@ def results(tmp_path_factory):
     return done, seen, fx
 
 
-@pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("i", range(len(COMMANDS)), ids=[f"{c.source}:{c.text[:70]}" for c in COMMANDS])
 def test_documented_command_runs(results, i):
     command = COMMANDS[i]

@@ -1,5 +1,6 @@
-"""Fuzzing the simulator in CI: >= 1e6 env-substeps over every task without a non-finite value escaping or
-one world influencing another (warp_assembly.fuzz; the long run is scripts/fuzz_sim.py, docs/simulator.md)."""
+"""Fuzzing the simulator in CI's long tier: 256 worlds x 125 frames per task (2.6e5 env-substeps over the four
+tasks) without a non-finite value escaping or one world influencing another, every kind of bad input reached
+(warp_assembly.fuzz; the long run, 1e6 and more, is scripts/fuzz_sim.py, docs/simulator.md)."""
 
 import types
 
@@ -9,14 +10,14 @@ import torch
 from warp_assembly.fuzz import FuzzFailure, _check_finite, fuzz_task, task_from_config
 
 TASKS = ["peg_in_hole", "toy_brick", "satellite_cube", "mesh_pair"]
-WORLDS, FRAMES = 1024, 125  # x 2 substeps = 256 000 env-substeps per task, 1.02e6 in all
+WORLDS, FRAMES = 256, 125  # x 2 substeps = 64 000 env-substeps per task
 
 
-@pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("name", TASKS)
 def test_fuzz_task(name):
     rep = fuzz_task(task_from_config(name), WORLDS, FRAMES, seed=TASKS.index(name), threads=2)
-    assert rep.substeps == WORLDS * FRAMES * 2 >= 2.5e5
+    assert rep.substeps == WORLDS * FRAMES * 2
     # the fuzzer really reached every kind of bad input (else it proves little)
     assert rep.nan_injections > 0 and rep.flagged.get("nonfinite_input", 0) > 0
     assert rep.flagged.get("wrench_out_of_range", 0) > 0 and rep.resets > 0

@@ -44,7 +44,7 @@ def _record_cmd(data, run):
             f"hydra.run.dir={run}", "seed=3"]
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_killed_recorder_keeps_every_flushed_demo(tmp_path):
     full = tmp_path / "full.hdf5"
     subprocess.run(_record_cmd(full, tmp_path / "run_full"), cwd=tmp_path, check=True, capture_output=True,
@@ -112,7 +112,7 @@ def _train_cmd(data, run):
             "skill.stride=1", "train.iterations=400"]
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_killed_training_resumes_to_the_same_curve(tmp_path):
     data = tmp_path / "tiny.hdf5"
     _tiny_dataset(data)

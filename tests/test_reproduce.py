@@ -462,13 +462,13 @@ def _reproduce(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=1500)
 
 
-@pytest.mark.slow
 def _smoke_jobs() -> int:
     import yaml
 
     return len(make_plan(yaml.safe_load((ROOT / "configs" / "reproduce.yaml").read_text())["sizes"]["smoke"], Path("/x")))
 
 
+@pytest.mark.long
 def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     out, archive = tmp_path / "smoke", tmp_path / "archive"
     proc = _reproduce([f"hydra.run.dir={out}", "progress=false", f"+sizes.smoke.archive={archive}"], tmp_path)
@@ -517,7 +517,7 @@ def test_only_none_writes_the_page_of_an_unrun_size_with_every_job_pending(tmp_p
     assert page.count("| pending |") == _smoke_jobs()
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_sweep_runs_on_the_submitit_local_launcher(tmp_path):
     """The cluster path: the same sweep through hydra-submitit-launcher's local executor."""
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")

@@ -280,7 +280,7 @@ class Terminal:
         return True
 
 
-@pytest.mark.slow  # 18-23 s here (2 shared cores): ~13 s of imports and task build, ~3 s of interpreter exit
+@pytest.mark.long  # 18-23 s here (2 shared cores): ~13 s of imports and task build, ~3 s of interpreter exit
 def test_teleoperate_script_in_a_headless_pseudo_terminal(tmp_path):
     """Keys in, the key map and status lines out, quit; results.json and the dataset agree with the keys.
 
