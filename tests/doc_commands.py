@@ -37,7 +37,8 @@ CANNOT_RUN = {
     r"^TORCH_SPEC=": "installs packages (another torch build)",
     r"^python -m pytest": "the test suite itself",
     r"^bash \.ci/run": "CI itself: installs, then runs the test suite",
-    r"^python scripts/teleoperate\.py": "interactive: a SpaceMouse or key presses in a terminal, in real time",
+    r"^python scripts/teleoperate\.py": "interactive: a SpaceMouse or key presses in a terminal, in real time "
+                                         "(tests/test_teleop_headless.py drives it in a pseudo-terminal)",
     r"^python scripts/replay\.py (?!--dataset)": "opens the Rerun viewer on a recording",
     r"submitit_slurm": "needs a Slurm cluster",
     r"teachers\.experience_from=outputs/reproduce/": "reads the people of a reproduction's scripted operators "
