@@ -47,10 +47,11 @@ class ControllerConfig:
             controller mapping the same Cartesian reference through ``ji``, ``dls``, ``sdls`` or ``jt``.
         virtual_model: the mass distribution behind ``H``: ``dominance`` (eq. 4.7 / 5.1: ``m_e = 1 kg``,
             ``ip_e = 1 kg m²``, every other link ``1/gamma`` of both) or ``link_mass`` (cartesian_controllers: every
-            moving link ``link_mass`` and a fixed ``1e-6 kg m²``, the end effector 1 kg and 1 kg m²;
+            moving link ``link_mass`` and ``link_inertia``, the end effector 1 kg and 1 kg m²;
             :class:`~fdcc_batched.virtual_model.LinkMassModel`).
         gamma: end-effector dominance ``gamma`` of the ``dominance`` model (eq. 4.7); ``fd`` only.
-        link_mass: virtual link mass (kg) of the ``link_mass`` model.
+        link_mass / link_inertia: virtual link mass (kg) and isotropic rotational link inertia (kg m²) of the
+            ``link_mass`` model (cartesian_controllers: 0.1, and 1e-6 fixed).
         dls_alpha / sdls_gamma_max: damping of ``dls`` / clamp of ``sdls``.
         K / D: virtual stiffness (N/m, N m/rad) and damping (N s/m, N m s/rad) of eq. 4.1, 6 values.
         K_P / K_D: PD gains on the net force, ``f_c = K_P f_n + K_D f_n_dot`` (eq. 4.8), 6 values.
@@ -84,6 +85,7 @@ class ControllerConfig:
     virtual_model: str = "dominance"
     gamma: float = 100.0
     link_mass: float = 0.1
+    link_inertia: float = 1e-6
     dls_alpha: float = 0.1
     sdls_gamma_max: float = math.pi / 4
     K: tuple = (0.0,) * 6
@@ -123,7 +125,7 @@ class ControllerConfig:
               f"stiffness_frame must be one of {STIFFNESS_FRAMES}, got {self.stiffness_frame!r}")
         check(self.joint_limit_velocity in LIMIT_VELOCITIES,
               f"joint_limit_velocity must be one of {LIMIT_VELOCITIES}, got {self.joint_limit_velocity!r}")
-        for name in ("gamma", "link_mass", "dt", "max_force", "max_torque", "sdls_gamma_max"):
+        for name in ("gamma", "link_mass", "link_inertia", "dt", "max_force", "max_torque", "sdls_gamma_max"):
             v = getattr(self, name)
             check(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, f"{name} must be > 0, got {v!r}")
         for name in ("max_position_error", "max_rotation_error"):
@@ -151,7 +153,7 @@ class ControllerConfig:
     def inertia_model(self) -> VirtualModel | LinkMassModel:
         """The virtual model behind ``H`` that ``virtual_model`` names."""
         if self.virtual_model == "link_mass":
-            return LinkMassModel(link_mass=self.link_mass)
+            return LinkMassModel(link_mass=self.link_mass, link_inertia=self.link_inertia)
         return VirtualModel(self.gamma)
 
 
