@@ -167,10 +167,13 @@ class SkillWrenchFDCC:
         """All robots at rest at ``q0`` ``(B, dof)``."""
         self.state = self.fdcc.initial_state(q0)
 
+    def target(self, f_h: torch.Tensor) -> torch.Tensor:
+        """FDCC's target wrench ``f^d`` ``(B, 6)`` (base axes, about A) for the skill wrench ``f_h`` ``(B, 6)``."""
+        return skill_wrench_to_base(f_h.to(F64), self.T_B_O)
+
     def step(self, m: Measurement, f_h: torch.Tensor) -> torch.Tensor:
         """Joint command ``(B, dof)`` (rad) applying ``f_h`` ``(B, 6)`` (N, N m; A_o axes about A) this cycle."""
-        f_d = skill_wrench_to_base(f_h.to(F64), self.T_B_O)
-        out = self.fdcc.step(self.state, self._x_d, self._zeros, f_d, m.q, m.q_dot, m.f)
+        out = self.fdcc.step(self.state, self._x_d, self._zeros, self.target(f_h), m.q, m.q_dot, m.f)
         self.state = out.state
         return out.q
 
@@ -232,24 +235,30 @@ class SkillController:
         self.f_h.zero_()
         self.cycle = 0
 
-    def skill_inputs(self, m: Measurement) -> tuple[torch.Tensor, torch.Tensor]:
-        """``x`` ``(B, 7)`` and ``x_dot`` ``(B, 6)`` of A in O as the controller believes them (eq. 3.27/3.28)."""
-        x = part_pose(m.T_B_E, self.plant.T_E_A, self.T_B_O_belief)
-        x_dot = part_twist(m.T_B_E, m.twist_E, self.plant.T_E_A, self.T_B_O_belief) * self.config.time_scale
+    def skill_inputs(self, T_B_E: torch.Tensor, twist_E: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``x`` ``(B, 7)`` and ``x_dot`` ``(B, 6)`` of A in O as the controller believes them (eq. 3.27/3.28), from
+        the flange pose ``T_B_E`` ``(B, 4, 4)`` and twist ``twist_E`` ``(B, 6)`` (:class:`Measurement`)."""
+        x = part_pose(T_B_E, self.plant.T_E_A, self.T_B_O_belief)
+        x_dot = part_twist(T_B_E, twist_E, self.plant.T_E_A, self.T_B_O_belief) * self.config.time_scale
         return x, x_dot
+
+    def tick(self, T_B_E: torch.Tensor, twist_E: torch.Tensor) -> None:
+        """The skill's tick: a new wrench :attr:`f_h` from the flange pose and twist (:meth:`skill_inputs`), held
+        until the next tick."""
+        x, x_dot = self.skill_inputs(T_B_E, twist_E)
+        f_prev = self.f_h / self._intensity
+        # a world whose inputs are not finite gets no new wrench (FDCC flags it through its sensor)
+        pred = self.policy.act(x.float(), x_dot.float(), torch.nan_to_num(f_prev))
+        f_h = pred * self._intensity
+        if self.config.clip_wrench:
+            f_h = torch.cat([clip_norm(f_h[:, :3], self.task.force_limit),
+                             clip_norm(f_h[:, 3:], self.task.torque_limit)], dim=1)
+        self.f_h = f_h
 
     def step(self, m: Measurement) -> torch.Tensor:
         """One control cycle from the measurement ``m``: returns the joint command ``(B, dof)`` (rad)."""
         if self.cycle % self.tick_cycles == 0:
-            x, x_dot = self.skill_inputs(m)
-            f_prev = self.f_h / self._intensity
-            # a world whose inputs are not finite gets no new wrench (FDCC flags it through its sensor)
-            pred = self.policy.act(x.float(), x_dot.float(), torch.nan_to_num(f_prev))
-            f_h = pred * self._intensity
-            if self.config.clip_wrench:
-                f_h = torch.cat([clip_norm(f_h[:, :3], self.task.force_limit),
-                                 clip_norm(f_h[:, 3:], self.task.torque_limit)], dim=1)
-            self.f_h = f_h
+            self.tick(m.T_B_E, m.twist_E)
         self.cycle += 1
         return self.wrench.step(m, self.f_h)
 

@@ -22,7 +22,6 @@ from assembly_common.pose import matrix_from_pose, pose_from_matrix, quat_from_r
 from fdcc_batched.chain_model import ChainModel
 from fdcc_batched.control.config import motion_tracking
 from fdcc_batched.control.controller import FDCC
-from fdcc_batched.frames import wrench_to_sensor
 from fdcc_batched.plant.arm import CONTROL_RATES_HZ
 from fdcc_batched.plant.servo import ServoConfig, ServoState, servo_init, servo_step
 from fdcc_batched.robot import Robot, load_robot
@@ -37,21 +36,11 @@ from .sensor import SensorConfig, WristSensor
 F64 = torch.float64
 
 
-@wp.kernel
-def held_target_kernel(
-    # Model:
-    T_O_B: wp.mat44d,
-    T_E_A: wp.mat44d,
-    # Data in:
-    T_B_E_in: wp.array(dtype=wp.mat44d),
-    twist_E_in: wp.array(dtype=wp.spatial_vectord),
-    # Data out:
-    x_out: wp.array2d(dtype=wp.float32),
-    x_dot_out: wp.array2d(dtype=wp.float32),
-):
-    """Coupling target of each world: pose ``T_O_B T_B_E T_E_A`` (eq. 3.27) and twist of A (eq. 3.28) in O."""
-    i = wp.tid()
-    T_B_E = T_B_E_in[i]
+@wp.func
+def held_target(T_O_B: wp.mat44d, T_E_A: wp.mat44d, T_B_E: wp.mat44d, tw: wp.spatial_vectord,
+                x_out: wp.array2d(dtype=wp.float32), x_dot_out: wp.array2d(dtype=wp.float32), i: int):
+    """Coupling target of world ``i`` from its flange pose ``T_B_E`` and twist ``tw`` (base axes, at E): pose
+    ``T_O_B T_B_E T_E_A`` (eq. 3.27) and twist of A (eq. 3.28) in O, as float32 rows of ``x_out`` / ``x_dot_out``."""
     T = T_O_B * T_B_E * T_E_A
     R = wp.mat33d(T[0, 0], T[0, 1], T[0, 2], T[1, 0], T[1, 1], T[1, 2], T[2, 0], T[2, 1], T[2, 2])
     q = wp.quat_from_matrix(R)
@@ -70,13 +59,84 @@ def held_target_kernel(
     R_O_B = wp.mat33d(T_O_B[0, 0], T_O_B[0, 1], T_O_B[0, 2], T_O_B[1, 0], T_O_B[1, 1], T_O_B[1, 2], T_O_B[2, 0],
                       T_O_B[2, 1], T_O_B[2, 2])
     r = R_B_E * wp.vec3d(T_E_A[0, 3], T_E_A[1, 3], T_E_A[2, 3])
-    tw = twist_E_in[i]
     w = wp.spatial_bottom(tw)
     v = R_O_B * (wp.spatial_top(tw) + wp.cross(w, r))
     w = R_O_B * w
     for k in range(3):
         x_dot_out[i, k] = wp.float32(v[k])
         x_dot_out[i, 3 + k] = wp.float32(w[k])
+
+
+@wp.kernel
+def held_target_kernel(
+    # Model:
+    T_O_B: wp.mat44d,
+    T_E_A: wp.mat44d,
+    # Data in:
+    T_B_E_in: wp.array(dtype=wp.mat44d),
+    twist_E_in: wp.array(dtype=wp.spatial_vectord),
+    # Data out:
+    x_out: wp.array2d(dtype=wp.float32),
+    x_dot_out: wp.array2d(dtype=wp.float32),
+):
+    """Coupling target (:func:`held_target`) of each world."""
+    i = wp.tid()
+    held_target(T_O_B, T_E_A, T_B_E_in[i], twist_E_in[i], x_out, x_dot_out, i)
+
+
+@wp.func
+def sensor_wrench(w_B: wp.spatial_vectord, T_B_E: wp.mat44d, T_E_A: wp.mat44d, T_E_S: wp.mat44d,
+                  has_T_E_S: int) -> wp.spatial_vectord:
+    """The flange's wrench on the tool ``w_B`` (base axes, about A's origin) in the sensor frame S about its
+    origin (``fdcc_batched.frames.wrench_to_sensor``; S = E unless ``has_T_E_S``).
+
+    Every product sum runs from zero, left to right, as torch's small matrix products do, so the fused arm loop
+    and the step-by-step path read the same sensor to the bit; the lever-arm cross product is the plain one
+    (torch's own cross is FMA-contracted on AVX2 CPUs, which made the readings depend on the CPU)."""
+    zero = wp.float64(0.0)
+    T_B_S = T_B_E
+    if has_T_E_S != 0:
+        for i in range(4):
+            for j in range(4):
+                acc = zero
+                for k in range(4):
+                    acc = acc + T_B_E[i, k] * T_E_S[k, j]
+                T_B_S[i, j] = acc
+    r = wp.vec3d()
+    for i in range(3):
+        acc = zero
+        for k in range(4):
+            acc = acc + T_B_E[i, k] * T_E_A[k, 3]
+        r[i] = acc - T_B_S[i, 3]
+    f = wp.spatial_top(w_B)
+    tau = wp.spatial_bottom(w_B) + wp.cross(r, f)
+    out = wp.spatial_vectord()
+    for j in range(3):
+        acc_f = zero
+        acc_t = zero
+        for k in range(3):
+            acc_f = acc_f + T_B_S[k, j] * f[k]
+            acc_t = acc_t + T_B_S[k, j] * tau[k]
+        out[j] = acc_f
+        out[3 + j] = acc_t
+    return out
+
+
+@wp.kernel
+def sensor_wrench_kernel(
+    # Model:
+    T_E_A: wp.mat44d,
+    T_E_S: wp.mat44d,
+    has_T_E_S: int,
+    # Data in:
+    w_B_in: wp.array(dtype=wp.spatial_vectord),
+    T_B_E_in: wp.array(dtype=wp.mat44d),
+    # Data out:
+    w_S_out: wp.array(dtype=wp.spatial_vectord),
+):
+    """:func:`sensor_wrench` of each world."""
+    i = wp.tid()
+    w_S_out[i] = sensor_wrench(w_B_in[i], T_B_E_in[i], T_E_A, T_E_S, has_T_E_S)
 
 
 def transform(pose6, dtype=F64, device="cpu") -> torch.Tensor:
@@ -197,6 +257,7 @@ class ArmHeldPlant:
         self._wp_device = str(wp.get_device(str(device)))
         self._T_O_B_wp = wp.mat44d(*self._T_O_B.cpu().numpy().ravel())
         self._T_E_A_wp = wp.mat44d(*self.T_E_A.cpu().numpy().ravel())
+        self._T_E_S_wp = wp.mat44d(*(np.eye(4) if self.T_E_S is None else self.T_E_S.cpu().numpy()).ravel())
         self._target_x = torch.zeros(self.num_worlds, 7, dtype=torch.float32, device=self.device)
         self._target_x_dot = torch.zeros(self.num_worlds, 6, dtype=torch.float32, device=self.device)
         self.servo: ServoState | None = None
@@ -255,8 +316,11 @@ class ArmHeldPlant:
     def measure(self) -> Measurement:
         """Encoders, wrist sensor and flange kinematics now."""
         T, twist = self._kin
-        w_B = self._wrench
-        f_S = wrench_to_sensor(w_B, (T @ self.T_E_A)[:, :3, 3], T, self.T_E_S)
+        f_S = torch.empty(self.num_worlds, 6, dtype=F64, device=self.device)
+        wp.launch(sensor_wrench_kernel, dim=self.num_worlds, device=self._wp_device,
+                  inputs=[self._T_E_A_wp, self._T_E_S_wp, int(self.T_E_S is not None),
+                          wp.from_torch(self._wrench, dtype=wp.spatial_vectord), wp.from_torch(T, dtype=wp.mat44d)],
+                  outputs=[wp.from_torch(f_S, dtype=wp.spatial_vectord)])
         return Measurement(q=self.servo.q.clone(), q_dot=self.servo.q_dot.clone(), f=self.sensor.read(f_S),
                            T_B_E=T, twist_E=twist)
 

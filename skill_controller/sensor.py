@@ -54,21 +54,34 @@ class WristSensor:
                  device: str | torch.device = "cpu"):
         self.config = config
         kw = dict(dtype=dtype, device=device)
-        self._sigma = torch.tensor([config.force_noise] * 3 + [config.torque_noise] * 3, **kw)
-        self._bias = torch.tensor(config.force_bias + config.torque_bias, **kw)
-        self._alpha = 1.0 if math.isinf(config.cutoff_hz) else 1.0 - math.exp(-2.0 * math.pi * config.cutoff_hz * period)
+        # the model's constants, public for the fused arm loop (skill_controller.arm_loop), which applies them
+        # in a kernel op for op as read() does
+        self.sigma = torch.tensor([config.force_noise] * 3 + [config.torque_noise] * 3, **kw)
+        self.bias = torch.tensor(config.force_bias + config.torque_bias, **kw)
+        self.alpha = 1.0 if math.isinf(config.cutoff_hz) else 1.0 - math.exp(-2.0 * math.pi * config.cutoff_hz * period)
+        self.noisy = bool((self.sigma > 0).any())
         self._gen = torch.Generator(device=device).manual_seed(int(config.seed))
-        self._state = torch.zeros(num_worlds, 6, **kw)
-        self._noisy = bool((self._sigma > 0).any())
+        self.state = torch.zeros(num_worlds, 6, **kw)  # the filter's output, the last reading
 
     def reset(self, mask: torch.Tensor, wrench: torch.Tensor) -> None:
         """Settle the filters of the worlds in ``mask`` ``(B,)`` on ``wrench`` ``(B, 6)`` (no transient)."""
-        self._state = torch.where(mask[:, None], wrench + self._bias, self._state)
+        self.state = torch.where(mask[:, None], wrench + self.bias, self.state)
 
     def read(self, wrench: torch.Tensor) -> torch.Tensor:
         """Reading ``(B, 6)`` of the true wrench ``(B, 6)`` (N, N m) this sample."""
-        raw = wrench + self._bias
-        if self._noisy:
-            raw = raw + torch.randn(raw.shape, generator=self._gen, dtype=raw.dtype, device=raw.device) * self._sigma
-        self._state = self._state + self._alpha * (raw - self._state)
-        return self._state.clone()
+        raw = wrench + self.bias
+        if self.noisy:
+            raw = raw + self._standard_noise(raw) * self.sigma
+        self.state = self.state + self.alpha * (raw - self.state)
+        return self.state.clone()
+
+    def draw_noise(self, out: torch.Tensor) -> None:
+        """Fill ``out`` ``(k, B, 6)`` with the standard normal draws of the next ``k`` readings, those :meth:`read`
+        would make, advancing the generator likewise (the fused arm loop reads ``k`` samples in one launch)."""
+        for sample in out:
+            self._standard_noise(sample, out=sample)
+
+    def _standard_noise(self, like: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
+        # one draw per sample, shaped (B, 6): torch's CPU generator makes normals in blocks of 16 and redraws a
+        # partial last block, so a single draw of k samples equals k draws only when 6 B is a multiple of 16
+        return torch.randn(like.shape, generator=self._gen, dtype=like.dtype, device=like.device, out=out)

@@ -23,6 +23,7 @@ from skill_model.model import SkillModel
 from warp_assembly.sim.status import Status as SimStatus
 from warp_assembly.tasks.base import AssemblyTask
 
+from .arm_loop import ArmLoop
 from .controller import SkillController, SkillControllerConfig
 from .plant import ArmHeldPlant, CellConfig
 
@@ -147,19 +148,18 @@ def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, 
     dist = starts[:, :3].norm(dim=1).to(dev, torch.float64)
     failure = torch.zeros(B, dtype=torch.int64, device=dev)  # 0 ok, 1..: plant status, 100 + FDCC status
     done = torch.zeros(B, dtype=torch.bool, device=dev)
-    ctl_code = torch.zeros(B, dtype=torch.int64, device=dev)
     curve, trace = [], {"t": [], "x": [], "f_h": [], "f": [], "q": []}
     W = min(record, B)
     bar = tqdm(total=total, disable=not progress, desc="skill controller", unit="cycle", leave=False)
+    loop = ArmLoop(plant, ctl)
     k = 0
-    for k in range(1, total + 1):
-        m = plant.measure()
-        q_cmd = ctl.step(m)
+    while k < total:
+        n = min(every - k % every, total - k)  # the cycles up to the next sample
+        loop.run(n)
+        k += n
+        m = loop.measurement()
         # the first rejected controller input of a world is its failure, even between samples
-        ctl_code = torch.where(ctl_code == 0, ctl.status.to(torch.int64), ctl_code)
-        plant.step(q_cmd)
-        if k % every and k != total:
-            continue
+        ctl_code = loop.rejected.to(torch.int64)
         s = plant.part_state()
         live = ~done
         d = s.x[:, :3].norm(dim=1).to(torch.float64)
@@ -182,7 +182,7 @@ def _run_batch(plant: ArmHeldPlant, ctl: SkillController, starts: torch.Tensor, 
             trace["f_h"].append(ctl.f_h[:W].cpu().numpy())
             trace["f"].append(m.f[:W].cpu().numpy())
             trace["q"].append(m.q[:W].cpu().numpy())
-        bar.update(every)
+        bar.update(n)
         if bool(done.all()):
             break
     bar.close()

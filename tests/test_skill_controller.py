@@ -9,15 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import warp as wp
 
-from fdcc_batched.frames import offset_jacobian
+from fdcc_batched.frames import offset_jacobian, wrench_to_sensor
 from fdcc_batched.plant.servo import ServoConfig
 from fdcc_batched.robot import load_robot
 from skill_controller import ArmHeldPlant, CellConfig, SensorConfig
+from skill_controller.arm_loop import ArmLoop
 from skill_controller.config import ASSET_DIR, shipped_checkpoint
 from skill_controller.controller import SkillController, SkillControllerConfig, SkillWrenchFDCC
 from skill_controller.frames import part_pose, part_twist, skill_wrench_to_base, skill_wrench_to_flange
-from skill_controller.plant import transform
+from skill_controller.plant import sensor_wrench_kernel, transform
 from skill_controller.trials import run_trials
 from skill_model.checkpoint import load_skill_model
 from skill_model.model import ModelConfig
@@ -368,3 +370,79 @@ def test_windowed_controller_equals_the_carried_one_while_the_window_holds_the_w
     assert np.abs(short - carried).max() > 1e-2
     with pytest.raises(ValueError, match="window"):
         SkillControllerConfig(window=0)
+
+
+# ---------------------------------------------------------------- the fused arm loop
+def test_sensor_frame_change_equals_wrench_to_sensor():
+    """The plant's Warp frame change of the sensor (shared by both loops) is fdcc_batched's wrench_to_sensor; the
+    two differ by rounding only (torch's cross product is FMA-contracted on AVX2 CPUs, the Warp one is not)."""
+    g = torch.Generator().manual_seed(4)
+    B = 64
+    T = torch.eye(4, dtype=F64).repeat(B, 1, 1)
+    T[:, :3, :3] = torch.linalg.qr(torch.randn(B, 3, 3, generator=g, dtype=F64))[0]
+    T[:, :3, 3] = torch.randn(B, 3, generator=g, dtype=F64) * 0.5
+    w = torch.randn(B, 6, generator=g, dtype=F64) * 10
+    T_E_A = transform([0.01, -0.005, 0.10, math.pi, 0.0, 0.0])
+    for T_E_S in (None, transform([0.0, 0.002, 0.03, 0.0, 0.0, 0.7])):
+        out = torch.empty(B, 6, dtype=F64)
+        wp.launch(sensor_wrench_kernel, dim=B, device="cpu",
+                  inputs=[wp.mat44d(*T_E_A.numpy().ravel()), wp.mat44d(*(torch.eye(4, dtype=F64) if T_E_S is None
+                                                                         else T_E_S).numpy().ravel()),
+                          int(T_E_S is not None), wp.from_torch(w, dtype=wp.spatial_vectord),
+                          wp.from_torch(T.contiguous(), dtype=wp.mat44d)],
+                  outputs=[wp.from_torch(out, dtype=wp.spatial_vectord)])
+        ref = wrench_to_sensor(w, (T @ T_E_A)[:, :3, 3], T, T_E_S)
+        torch.testing.assert_close(out, ref, rtol=1e-13, atol=1e-13)
+
+
+def _state(plant, ctl):
+    s = plant.part_state()
+    return {"x": s.x, "x_dot": s.x_dot, "status": s.status, "coupling_wrench": s.coupling_wrench,
+            "contact_wrench": s.contact_wrench, "world_time": s.world_time, "servo_q": plant.servo.q,
+            "servo_q_dot": plant.servo.q_dot, "q_set": plant.servo.q_set, "pending": plant.servo.pending,
+            "fdcc_q": ctl.wrench.state.q, "fdcc_q_dot": ctl.wrench.state.q_dot, "fdcc_f_n": ctl.wrench.state.f_n,
+            "fdcc_status": ctl.wrench.status, "sensor": plant.sensor.state, "f_h": ctl.f_h,
+            "T_B_E": plant._kin[0], "twist_E": plant._kin[1], "time": torch.tensor([plant.time, plant.sim.time]),
+            "next_reading": plant.measure().f}
+
+
+@pytest.mark.parametrize("cell", [CellConfig(), CellConfig(T_E_S=(0.0, 0.002, 0.03, 0.0, 0.0, 0.7),
+                                                           servo=ServoConfig(substeps=3, latency_cycles=2),
+                                                           sensor=SensorConfig(cutoff_hz=math.inf, seed=3))],
+                         ids=["default", "sensor_frame_latency_2"])
+def test_fused_arm_loop_equals_the_step_by_step_path(toy, shipped, cell):
+    """ArmLoop.run(n) is n rounds of plant.step(ctl.step(plant.measure())) bit for bit: the same ticks, sensor
+    noise, FDCC cycles, servos, contact and clocks, also across runs that stop mid-hold and step-by-step cycles in
+    between; its last measurement is the step-by-step one."""
+    B = 3
+    starts = toy.sample_start_poses(B, torch.Generator().manual_seed(8))
+
+    def make():
+        plant = ArmHeldPlant(toy, cell, B, threads=2)
+        ctl = SkillController(shipped, toy, plant, SkillControllerConfig(intensity=2.0))
+        ctl.reset(plant.reset(starts))
+        return plant, ctl
+
+    (plant, ctl), (ref_plant, ref) = make(), make()
+    loop = ArmLoop(plant, ctl)
+    for n in (1, 49, 50, 7, 0, "step", 23, 70, "step"):
+        if n == "step":
+            plant.step(ctl.step(plant.measure()))
+            ref_plant.step(ref.step(ref_plant.measure()))
+            continue
+        loop.run(n)
+        for _ in range(n):
+            m = ref_plant.measure()
+            ref_plant.step(ref.step(m))
+        if n:
+            got = loop.measurement()
+            for key in ("q", "q_dot", "f", "T_B_E", "twist_E"):
+                expected = getattr(m, key) if key in ("q", "q_dot", "f") else ref_plant._kin[key == "twist_E"]
+                assert torch.equal(getattr(got, key), expected), key
+    assert ctl.cycle == ref.cycle == 202
+    assert bool((plant.part_state().contacts > 0).any())  # the run reached contact
+    state, expected = _state(plant, ctl), _state(ref_plant, ref)
+    for key, value in expected.items():
+        assert torch.equal(state[key], value), key
+    assert loop.rejected.tolist() == [0] * B
+

@@ -213,28 +213,39 @@ class AssemblySim:
         st = wp.to_torch(self._status)
         st.masked_fill_(too_big & (st == Status.OK), Status.WRENCH_OUT_OF_RANGE)
         self._f_h.copy_(f)
-        f_wp = wp.from_torch(self._f_h, dtype=wp.spatial_vector)
+        inputs, outputs = self.frame_arguments(wp.from_torch(self._f_h, dtype=wp.spatial_vector))
 
-        def launch(chunk):
-            offset, n = chunk
-            wp.launch(
-                frame_kernel,
-                dim=n,
-                device=self.device,
-                inputs=[self._passive_shape, self._active_shape, self._active_samples, self._passive_samples,
-                        self._step_params, self._coupling, f_wp, self._target_q, self._target_qd, offset],
-                outputs=[self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count,
-                         self._cache_pose, self._cache_valid, self._active_masks, self._passive_masks,
-                         self._coupling_wrench, self._anchor_s, self._anchor_stamp, self._clock],
-            )
+        def launch(offset, n):
+            wp.launch(frame_kernel, dim=n, device=self.device, inputs=[*inputs, offset], outputs=outputs)
 
-        if self._pool is None:
-            launch(self._chunks[0])
-        else:
-            list(self._pool.map(launch, self._chunks))
+        self.map_chunks(launch)
         self.time += self.params.frame_dt
         self.world_time += self.params.frame_dt
         return self.state() if export else None
+
+    def frame_arguments(self, f_h: wp.array) -> tuple[list, list]:
+        """The arguments of ``kernels.frame_world`` (and of ``frame_kernel`` around its ``world_offset``): the model
+        and data inputs for the wrench array ``f_h`` ((B,) ``wp.spatial_vector``), then the state arrays it
+        updates in place; the coupling target arrays are the ones :meth:`step` fills."""
+        return ([self._passive_shape, self._active_shape, self._active_samples, self._passive_samples,
+                 self._step_params, self._coupling, f_h, self._target_q, self._target_qd],
+                [self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count, self._cache_pose,
+                 self._cache_valid, self._active_masks, self._passive_masks, self._coupling_wrench, self._anchor_s,
+                 self._anchor_stamp, self._clock])
+
+    @property
+    def chunks(self) -> list[tuple[int, int]]:
+        """``(offset, count)`` of the contiguous chunks of worlds that :meth:`map_chunks` launches."""
+        return list(self._chunks)
+
+    def map_chunks(self, launch) -> None:
+        """Call ``launch(offset, count)`` for each contiguous chunk of worlds, in parallel on the simulator's threads
+        (one chunk on CUDA): how :meth:`step` launches the frame kernel, and how a caller's kernel that advances
+        worlds independently (``skill_controller.arm_loop``) splits the batch the same way."""
+        if self._pool is None:
+            launch(*self._chunks[0])
+        else:
+            list(self._pool.map(lambda chunk: launch(*chunk), self._chunks))
 
     @property
     def coupling_wrench(self) -> torch.Tensor:
