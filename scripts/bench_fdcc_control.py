@@ -4,6 +4,9 @@
   * the fused control kernel (the default),
   * the torch reference path on the fused Warp FK/J/H kernel (the previous default),
   * the torch reference path on pytorch-kinematics (fully eager),
+  * the fused kernel with cartesian_controllers' choices (``reference_compliance_control()``: link-mass model,
+    forward Euler with velocity decay, synchronized feedback with its extra FK at the last command, error clamp,
+    stiffness in the controlled frame),
 all in this run. Medians over repeats, of wall time and of process CPU time (the machine may be shared: a
 process-time figure below the wall figure means the process waited for a core). The last line is one JSON object.
 
@@ -21,7 +24,7 @@ import torch
 import warp as wp
 
 from fdcc_batched import load_robot
-from fdcc_batched.control import FDCC, compliance_control
+from fdcc_batched.control import FDCC, compliance_control, reference_compliance_control
 
 
 def cycle_us(ctrl: FDCC, B: int, repeats: int, seed: int = 0) -> tuple[float, float]:
@@ -56,6 +59,7 @@ def main() -> None:
         "fused": (FDCC(robot, cfg), args.repeats),
         "torch_warp_kin": (FDCC(robot, cfg, fused=False), max(3, args.repeats // 3)),
         "torch_pk": (FDCC(robot, cfg, fused=False, fused_kinematics=False), 3),
+        "fused_cartesian_controllers": (FDCC(robot, reference_compliance_control()), args.repeats),
     }
     rows: dict[int, dict[str, tuple[float, float]]] = {}
     for B in (1, 1024, 4096):
@@ -70,7 +74,10 @@ def main() -> None:
                       "speedup_vs_torch_reference": round(r["torch_warp_kin"][0] / r["fused"][0], 2),
                       "speedup_vs_eager": round(r["torch_pk"][0] / r["fused"][0], 2),
                       "us_per_robot_cycle_B1024": round(rows[1024]["fused"][0], 4),
-                      "us_per_cycle_B1": round(rows[1]["fused"][0], 1), "target_us": 1.0}))
+                      "us_per_cycle_B1": round(rows[1]["fused"][0], 1), "target_us": 1.0,
+                      "cartesian_controllers_config_us": round(r["fused_cartesian_controllers"][0], 4),
+                      "cartesian_controllers_config_process_us": round(r["fused_cartesian_controllers"][1], 4),
+                      "cartesian_controllers_vs_default": round(r["fused_cartesian_controllers"][0] / r["fused"][0], 2)}))
 
 
 if __name__ == "__main__":

@@ -3,7 +3,9 @@
 Writes results.json (per robot and variant: settled fraction, settling time, final error, overshoot, peak joint
 speed; medians with bootstrap 95 % intervals and 2.5 / 97.5 % percentiles), settling.csv and compare_reference.png.
 
-    python scripts/compare_fdcc_reference.py [smoke=true] [robots=[ur10,kr16_2]] [starts=200]
+    python scripts/compare_fdcc_reference.py [smoke=true]
+
+Any field of configs/control/compare_reference.yaml can be overridden (robots, starts, joint_spread, variants, ...).
 """
 
 import hydra

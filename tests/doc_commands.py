@@ -146,6 +146,7 @@ HYDRA_SMOKE = {
     "fit_contact_params.py": {"fit.iterations": "2", "case.frames": "10"},
     # the pipeline on two quick jobs (tests/test_reproduce.py runs the whole smoke size)
     "reproduce.py": {"size": "smoke", "only": "[fig5_16_tracking,timing]", "progress": "false"},
+    "compare_fdcc_reference.py": {"smoke": "true", "starts": "4", "robots": "[ur10]", "bootstrap": "50"},
     **{f"exp_{n}.py": {"smoke": "true"} for n in ("fig5_15_waypoints", "fig5_16_tracking", "fig5_17_singularity",
                                                    "fig5_18_sliding", "fig5_19_compliance", "stability_map")},
 }
@@ -430,6 +431,13 @@ def known_value(argv: list[str], last_line: str) -> str | None:
     if script == "exp_fig5_19_compliance.py":
         cfg = _run_config(over)
         return _expect(len(res["pushes"]) <= len(cfg["pushes"]), f"{len(res['pushes'])} pushes of {len(cfg['pushes'])}")
+    if script == "compare_fdcc_reference.py":
+        cfg = _run_config(over)
+        names = {v["name"] for v in cfg["variants"]}
+        got = {r: set(e["variants"]) for r, e in res["robots"].items()}
+        return _expect(set(got) == set(cfg["robots"]) and all(v == names for v in got.values()) and all(
+            0.0 <= v["settled_fraction"] <= 1.0 for e in res["robots"].values() for v in e["variants"].values()),
+            f"robots / variants {got} != {cfg['robots']} / {sorted(names)}")
     return f"no known value is checked for {script}: add one to tests/doc_commands.py:known_value"
 
 

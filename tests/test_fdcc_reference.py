@@ -11,6 +11,7 @@ forward-Euler step with the 0.9 velocity decay and ``applyJointLimits``. One cyc
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -237,6 +238,8 @@ def test_reference_options_validate_and_presets_run_fused():
         ControllerConfig(integration="explicit", velocity_decay=1.5)
     with pytest.raises(ValueError, match="virtual_model"):
         ControllerConfig(virtual_model="kdl")
+    with pytest.raises(ValueError, match="link_inertia"):
+        ControllerConfig(link_inertia=0.0)
     with pytest.raises(ValueError, match="max_rotation_error"):
         ControllerConfig(max_rotation_error=0.0)
     with pytest.raises(ValueError, match="stiffness_frame"):
@@ -265,3 +268,49 @@ def test_decay_brakes_the_virtual_model_without_input():
             assert torch.allclose(out.q_dot, decay ** (k + 1) * qd0, rtol=0, atol=1e-15)
             assert torch.allclose(out.q, q_expected, rtol=0, atol=1e-14)
             state = out.state
+
+
+def test_settling_times_and_the_matched_thesis_gains():
+    from omegaconf import OmegaConf
+
+    from fdcc_batched.experiments.reference_comparison import ideal_rates, settling_times
+
+    t = np.arange(5) * 0.1
+    pos = np.array([[1.0, 1.0, 1.0], [0.5, 1e-4, 1.0], [2e-3, 1e-4, 1.0], [1e-4, 5e-3, 1.0], [1e-4, 1e-4, 1.0]])
+    rot = np.zeros_like(pos)
+    rot[4, 0] = 0.5  # settled in position, not in rotation at the end
+    ts = settling_times(pos, rot, t, 1e-3, 1e-2)
+    assert np.isinf(ts[0]) and ts[1] == pytest.approx(0.4) and np.isinf(ts[2])
+    # the config's "thesis" variants take their K_P / D from the reference gains' nominal rates (docs/fdcc.md)
+    yaml = Path(__file__).resolve().parents[1] / "configs" / "control" / "compare_reference.yaml"
+    variants = OmegaConf.to_container(OmegaConf.load(yaml).variants)
+    ref = reference_compliance_control()
+    changes = {v["name"]: v["changes"] for v in variants}
+    for i in (0, 3):
+        r = ideal_rates(ref.K_P[i], ref.K[i], ref.K_D[i], ref.dt, ref.velocity_decay)
+        assert changes["thesis 4.2, matched K_P"]["K_P"][i] == pytest.approx(r["K_P_instantaneous"], rel=2e-3)
+        beta = -math.log(ref.velocity_decay) / ref.dt + ref.K_D[i] * ref.K[i]
+        assert changes["thesis 4.3, virtual q_dot"]["D"][i] * ref.K_P[i] == pytest.approx(beta, rel=2e-3)
+    assert ideal_rates(0.025, 500.0, 0.0025, 0.02, 0.9)["zeta"] == pytest.approx(0.9218, abs=1e-4)
+
+
+def test_compare_script_smoke(tmp_path):
+    """The script runs; with measured q_dot the reference's forward Euler never starts moving (a finding of
+    docs/fdcc.md), while the reference preset does."""
+    import json
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    variants = "[{name:reference,changes:{}},{name:measured,changes:{feedback:measured}}]"
+    proc = subprocess.run([sys.executable, str(root / "scripts" / "compare_fdcc_reference.py"), "smoke=true",
+                           "starts=4", "robots=[ur10]", f"variants={variants}", "bootstrap=50",
+                           f"hydra.run.dir={tmp_path}"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    res = json.loads((tmp_path / "results.json").read_text())["robots"]["ur10"]
+    for name in ("compare_reference.png", "settling.csv"):
+        assert (tmp_path / name).stat().st_size > 0
+    start = res["initial_position_error_m"]["median"]
+    assert res["variants"]["measured"]["peak_joint_speed_rad_s"]["p97_5"] == 0.0
+    assert res["variants"]["measured"]["final_position_error_m"]["median"] == pytest.approx(start, rel=1e-9)
+    assert res["variants"]["reference"]["final_position_error_m"]["median"] < 0.5 * start
