@@ -380,6 +380,11 @@ def known_value(argv: list[str], last_line: str) -> str | None:
         q = res["duration_quartiles_s"]
         return _expect(res["demos"] == _demos_in(dataset) and q[0] <= q[1] <= q[2],
                        f"{res['demos']} demos, quartiles {q}")
+    if script == "export_robomimic.py":  # every source demo once per phase (the fixture's are longer than a stride)
+        stride = int(over.get("stride", 10))
+        phases = stride if over.get("all_phases") == "true" else 1
+        return _expect(res["stride"] == stride and res["demos"] == phases * _demos_in(res["source"])
+                       and Path(res["dataset"]).is_file(), f"{res['demos']} demos at stride {res['stride']}")
     if script == "fit_contact_params.py":  # even two iterations move the fit toward the hidden truth
         return _expect(abs(res["fitted"] - res["true"]) < abs(res["initial"] - res["true"]),
                        f"fitted {res['fitted']} is no nearer the truth {res['true']} than the start {res['initial']}")

@@ -96,14 +96,19 @@ def test_robomimic_layout(path):
             n = f[f"data/{ep}"].attrs["num_samples"]
             total += n
             assert f[f"data/{ep}/actions"].shape == (n, 6)  # get_shape_metadata_from_dataset: ac_dim
-            for k, dim in (("x", 7), ("x_dot", 6), ("f_h", 6)):
+            assert set(f[f"data/{ep}/obs"]) == {"x", "x_dot", "f_h_prev", "t"}
+            for k, dim in (("x", 7), ("x_dot", 6), ("f_h_prev", 6)):
                 assert f[f"data/{ep}/obs/{k}"].shape == (n, dim)
             assert f[f"data/{ep}/obs/t"].shape == (n,)
-            np.testing.assert_array_equal(f[f"data/{ep}/actions"][()], f[f"data/{ep}/obs/f_h"][()])
+            # the observation holds the wrench applied before the frame, the action the one applied from it on
+            actions = f[f"data/{ep}/actions"][()]
+            np.testing.assert_array_equal(f[f"data/{ep}/obs/f_h_prev"][1:], actions[:-1])
+            np.testing.assert_array_equal(f[f"data/{ep}/obs/f_h_prev"][0], 0.0)
             for k in ("rewards", "dones"):  # robomimic's default dataset_keys
                 assert f[f"data/{ep}/{k}"].shape == (n,)
             assert f[f"data/{ep}/dones"][-1] == 1 and f[f"data/{ep}/dones"][()].sum() == 1
         assert f["data"].attrs["total"] == total
+        assert f["data"].attrs["layout_version"] == dsmod.LAYOUT_VERSION == 2
 
 
 def test_quality_masks_partition_by_duration_quartile(path):
@@ -232,9 +237,12 @@ def _replace(f, name, value):
         (lambda f: _replace(f, "data/demo_1/obs/x", np.zeros((12, 6), np.float32)), r"x of shape \(12, 7\)"),
         (lambda f: _replace(f, "data/demo_1/obs/x_dot", np.zeros((12, 6), np.float64)), "float32"),
         (lambda f: _replace(f, "data/demo_1/obs/t", np.arange(12, dtype=np.float32)), "float64"),
-        (lambda f: _replace(f, "data/demo_1/obs/f_h", np.full((12, 6), np.nan, np.float32)), "non-finite"),
-        (lambda f: _replace(f, "data/demo_1/obs/f_h", np.full((12, 6), 1e6, np.float32)), "sanity"),
-        (lambda f: _replace(f, "data/demo_1/actions", np.zeros((12, 6), np.float32)), "copy of obs/f_h"),
+        (lambda f: _replace(f, "data/demo_1/actions", np.full((12, 6), np.nan, np.float32)), "non-finite"),
+        (lambda f: _replace(f, "data/demo_1/actions", np.full((12, 6), 1e6, np.float32)), "sanity"),
+        (lambda f: _replace(f, "data/demo_1/actions", np.zeros((12, 6), np.float64)), "actions: expected dtype float32"),
+        (lambda f: _replace(f, "data/demo_1/actions", np.zeros((12, 6), np.float32)), "shifted by one frame"),
+        (lambda f: f["data/demo_1/obs"].__setitem__("f_h", f["data/demo_1/actions"][()]), "no obs/f_h"),
+        (lambda f: f["data"].attrs.__setitem__("layout_version", 3), "layout_version.*reads layouts"),
         (lambda f: f["data/demo_1"].attrs.__setitem__("num_samples", 5), "num_samples"),
         (lambda f: f["data"].attrs.__setitem__("total", 1), "total"),
         (lambda f: f["data"].attrs.__setitem__("env_args", "{not json"), "not JSON"),

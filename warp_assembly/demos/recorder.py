@@ -146,6 +146,8 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
     g_ops = torch.Generator(device=dev).manual_seed(cfg.seed + 1)
     g_act = torch.Generator(device=dev).manual_seed(cfg.seed + 2)
     model = TeachDeviceModel.from_bounds(task.force_limit, task.torque_limit, device=dev)
+    # the device's bound, stored with every demo: the scale of normalised actions (dataset.normalise_actions)
+    action_scale = model.bound.cpu().numpy().astype(np.float64)
     people = sample_operators(cfg.family, cfg.num_operators,
                               (len(plan.wiggle_axes), len(plan.tilt_axes), len(plan.press_dirs)), g_ops, dev)
     demo_cfg = DemonstratorConfig(**{**cfg.demonstrator.__dict__, "frame_dt": sim.params.frame_dt})
@@ -214,7 +216,7 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
             continue
         buf[ar[end], k[end]] = torch.cat([state.x, state.x_dot, torch.zeros_like(f_h)], 1)[end]
         new = _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task.name, cfg.seed, session,
-                       sim_meta, p.frame_dt, B if cfg.drain else cfg.num_demos - len(demos))
+                       sim_meta, p.frame_dt, B if cfg.drain else cfg.num_demos - len(demos), action_scale)
         successes += int(won.sum())
         timeouts += int((late | lost).sum())
         unstable += int((bad & ~won).sum())
@@ -242,7 +244,7 @@ def record_demos(task: AssemblyTask, cfg: RecordConfig, device: str = "cpu", pla
 
 
 def _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task_name, seed, session, sim_meta,
-             frame_dt, room) -> list[Demo]:
+             frame_dt, room, action_scale) -> list[Demo]:
     """Successful trials of this frame as ``Demo`` objects (one copy to the host per finished demo)."""
     idx = won.nonzero()[:, 0][:room]
     if len(idx) == 0:
@@ -261,7 +263,7 @@ def _collect(won, buf, k, start_of, operator_of, trial_of, agent, people, task_n
             x=r[:, :7].copy(), x_dot=r[:, 7:13].copy(), f_h=r[:, 13:19].copy(),
             t=np.arange(n, dtype=np.float64) * frame_dt,
             meta={"task": task_name, "start_pose": starts[j], "seed": int(seed), "success": True,
-                  "duration_s": (n - 1) * frame_dt, "sim_params": sim_meta,
+                  "duration_s": (n - 1) * frame_dt, "sim_params": sim_meta, "action_scale": action_scale,
                   "operator": {"id": int(ops[j]), "experience": float(exp[j]), **people.row(ops[j])},
                   "trial": int(trials[j]), "session": session, "strategies": {m: int(c) for m, c in zip(MODES[1:], used[j, 1:])}},
         ))  # fmt: skip
