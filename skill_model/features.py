@@ -4,6 +4,12 @@ A demonstration step holds the pose ``x`` (7: ``[x, y, z, qw, qx, qy, qz]``), th
 (6: ``[v, ω]``) and the human wrench ``f_h`` (6: ``[f, τ]``). The network input is
 ``x̂_t = [x_t, x_dot_t, f_h_t]`` (eq. 3.8), optionally reduced to a subset for the ablation of section
 5.1.5, and the label is the next wrench ``ŷ_t = f_h_{t+1}`` (eq. 3.9).
+
+A recorded ``f_h_t`` is the wrench applied during ``[t, t + dt)``, after ``x_t`` was observed. In closed loop a
+skill observes ``x_t`` together with the wrench it applied *before* ``t``, its own previous output
+(:meth:`skill_model.policy.SkillPolicy.act`). :func:`pair_rows` gives the training rows either way
+(``WRENCH_PAIRINGS``): ``"same_frame"`` (eq. 3.8 on the recorded frames, the default the shipped skills were
+trained with) or ``"previous_step"`` (the closed loop's pairing, docs/skill_model.md).
 """
 
 from __future__ import annotations
@@ -21,6 +27,10 @@ ROW_WIDTH = sum(FEATURE_WIDTHS.values())
 FEATURE_SETS: tuple[str, ...] = ("x", "x_dot", "x,x_dot", "x,x_dot,f_h")
 #: Dimension c of the predicted wrench.
 WRENCH_DIM = 6
+#: Width of the state ``[x, x_dot]`` at the front of a row (13).
+STATE_WIDTH = ROW_WIDTH - WRENCH_DIM
+#: Which wrench a training row pairs with its state (:func:`pair_rows`).
+WRENCH_PAIRINGS: tuple[str, ...] = ("same_frame", "previous_step")
 
 
 class DemoLike(Protocol):
@@ -98,3 +108,29 @@ def stack_demos(demos: Sequence[DemoLike]) -> tuple[np.ndarray, np.ndarray]:
     arrays = [demo_arrays(d, i)[0] for i, d in enumerate(demos)]
     lengths = np.asarray([a.shape[0] for a in arrays], dtype=np.int64)
     return np.concatenate(arrays, axis=0), lengths
+
+
+def pair_rows(rows: np.ndarray, lengths: np.ndarray, stride: int, pairing: str) -> np.ndarray:
+    """The network-input rows ``(ΣT, 19)`` of concatenated demos ``rows (ΣT, 19)``, ``lengths (D,)`` for a wrench pairing.
+
+    A training sample with pivot ``t`` reads the rows ``t - N·s, …, t`` and is labelled with ``f_h_{t+s}``
+    (``s`` = ``stride``, :class:`skill_model.sampler.SubsequenceSampler`).
+
+    - ``"same_frame"``: the rows as recorded, ``[x_t, x_dot_t, f_h_t]``: the state is paired with the wrench
+      applied *after* it was observed, and the last input state is ``s`` frames older than the label.
+    - ``"previous_step"``: row ``t`` is ``[x_{t+s}, x_dot_{t+s}, f_h_t]``: each state with the wrench of the
+      network step before it, and the last input state is the one the label is chosen in — the closed loop's
+      pairing, where the skill sees ``x_t`` and the wrench it has held since its previous tick ``t - s``.
+      The last ``s`` rows of each demo have no state ``s`` frames later; they repeat the demo's last state and
+      are never a sample's input (a pivot needs its label ``s`` frames later inside the demo).
+    """
+    if pairing not in WRENCH_PAIRINGS:
+        raise ValueError(f"wrench pairing must be one of {WRENCH_PAIRINGS}; got {pairing!r}")
+    if pairing == "same_frame":
+        return rows
+    lengths = np.asarray(lengths, dtype=np.int64)
+    last = np.repeat(demo_starts(lengths) + lengths - 1, lengths)  # each row's demo's last row
+    src = np.minimum(np.arange(rows.shape[0], dtype=np.int64) + stride, last)
+    out = rows.copy()
+    out[:, :STATE_WIDTH] = rows[src, :STATE_WIDTH]
+    return out

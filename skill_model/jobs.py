@@ -105,7 +105,8 @@ def training_inputs(cfg: DictConfig) -> tuple[ModelConfig, TrainConfig, Path, li
                                                                         n_inputs(features))
     model_cfg = ModelConfig(cell=sk.cell, head=sk.head, units=units, k=sk.k, features=features,
                             dropout=sk.dropout, sigma_floor=sk.sigma_floor, stride=sk.stride,
-                            start_padding=int(sk.start_padding))
+                            start_padding=int(sk.start_padding),
+                            wrench_pairing=str(sk.get("wrench_pairing", "same_frame")))
     train_cfg = TrainConfig(**OmegaConf.to_container(cfg.train), seed=int(cfg.seed), device=str(cfg.device))
     dataset = Path(to_absolute_path(cfg.dataset))
     train_demos, valid_demos = select_demos(load_demos(dataset), str(cfg.train_mask), str(cfg.valid_mask))

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field
 import torch
 from torch import nn
 
-from skill_model.features import ROW_WIDTH, WRENCH_DIM, feature_columns, n_inputs, parse_features
+from skill_model.features import ROW_WIDTH, WRENCH_DIM, WRENCH_PAIRINGS, feature_columns, n_inputs, parse_features
 from skill_model.mdn import MDNHead, MeanHead, MixtureParams, mixture_mean, mixture_nll
 from skill_model.standardise import Standardiser
 
@@ -35,6 +35,9 @@ class ModelConfig:
     (the demo's first pose, zero twist, zero wrench) to every demonstration, so the first seconds of a demo
     become labels too (without it a label needs N full steps of history, and the first N · stride recorded
     steps never are one); inference primes a fresh world's encoder with as many rest rows of its start pose.
+    ``wrench_pairing`` (training only; :func:`skill_model.features.pair_rows`): ``"same_frame"`` pairs each
+    recorded state with the wrench applied after it (eq. 3.8 on the recorded frames; every shipped skill),
+    ``"previous_step"`` with the wrench of the network step before it, as inference feeds ``f_h_prev``.
     """
 
     cell: str = "lstm"
@@ -46,6 +49,7 @@ class ModelConfig:
     sigma_floor: float = 1e-3
     stride: int = 1
     start_padding: int = 0
+    wrench_pairing: str = "same_frame"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "features", parse_features(self.features))
@@ -59,6 +63,8 @@ class ModelConfig:
             raise ValueError(f"dropout must lie in [0, 1); got {self.dropout}")
         if self.start_padding < 0:
             raise ValueError(f"start_padding must be >= 0 network steps; got {self.start_padding}")
+        if self.wrench_pairing not in WRENCH_PAIRINGS:
+            raise ValueError(f"wrench_pairing must be one of {WRENCH_PAIRINGS}; got {self.wrench_pairing!r}")
 
     @property
     def n_inputs(self) -> int:
@@ -74,8 +80,11 @@ class ModelConfig:
         """Plain-Python form for checkpoints and JSON."""
         d = asdict(self)
         d["features"] = list(self.features)
+        # checkpoints from before these options compare (and resume, and are recognised for reuse) as they did
         if d["start_padding"] == 0:
-            d.pop("start_padding")  # checkpoints from before the option compare (and resume) as they did
+            d.pop("start_padding")
+        if d["wrench_pairing"] == "same_frame":
+            d.pop("wrench_pairing")
         return d
 
 

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from skill_model.features import ROW_WIDTH, WRENCH_DIM, DemoLike, demo_starts, stack_demos
+from skill_model.features import ROW_WIDTH, WRENCH_DIM, DemoLike, demo_starts, pair_rows, stack_demos
 
 
 class SubsequenceSampler:
@@ -51,16 +51,19 @@ class SubsequenceSampler:
     @classmethod
     def from_demos(
         cls, demos: Sequence[DemoLike], to_inputs, to_labels, memory: int, seed: int, stride: int = 1,
-        start_padding: int = 0,
+        start_padding: int = 0, wrench_pairing: str = "same_frame",
     ) -> SubsequenceSampler:
         """Build from demonstrations; ``to_inputs (ΣT, 19) -> (ΣT, F)`` and ``to_labels (ΣT, 6) -> (ΣT, 6)``
         standardise (and select) in numpy. ``start_padding`` network steps of rest rows go before each demo
         (:func:`pad_starts`), at most ``memory``: then pivots start ``(memory - start_padding) · stride`` steps
-        into each demo, and every label is still a recorded wrench."""
+        into each demo, and every label is still a recorded wrench. ``wrench_pairing`` picks which wrench each
+        input row pairs with its state (:func:`skill_model.features.pair_rows`); the labels and pivots are the
+        same either way."""
         if not 0 <= start_padding <= memory:
             raise ValueError(f"start_padding must lie in [0, memory N = {memory}] network steps; got {start_padding}")
         rows, lengths = pad_starts(*stack_demos(demos), start_padding * stride)
-        return cls(to_inputs(rows), to_labels(rows[:, -WRENCH_DIM:]), lengths, memory, seed, stride)
+        inputs = pair_rows(rows, lengths, stride, wrench_pairing)
+        return cls(to_inputs(inputs), to_labels(rows[:, -WRENCH_DIM:]), lengths, memory, seed, stride)
 
     def pivots(self, batch_size: int) -> np.ndarray:
         """Random pivot rows ``(batch_size,)`` into the concatenated array."""

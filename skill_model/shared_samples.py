@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from skill_model.features import WRENCH_DIM, DemoLike, demo_starts, feature_columns, stack_demos
+from skill_model.features import WRENCH_DIM, DemoLike, demo_starts, feature_columns, pair_rows, stack_demos
 from skill_model.mdn import mixture_log_prob, mixture_mean
 from skill_model.model import SkillModel
 
@@ -64,7 +64,7 @@ def pivot_losses(model: SkillModel, memory: int, demos: Sequence[DemoLike], pivo
                         or (pivots + stride >= first[demo_of] + lengths[demo_of]).any()):
         raise ValueError(f"every pivot needs {memory}·{stride} rows of history and a label {stride} rows later "
                          "inside its own demonstration (skill_model.shared_samples.shared_pivots)")
-    inputs, labels = _standardised(model, rows)
+    inputs, labels = _standardised(model, rows, lengths)
     offsets = np.arange(-memory, 1, dtype=np.int64) * stride
     device = model.in_mean.device
     was_training = model.training
@@ -89,7 +89,7 @@ def carried_losses(model: SkillModel, demos: Sequence[DemoLike], chunk: int = 25
     """
     stride = model.config.stride
     rows, lengths = stack_demos(demos)
-    inputs, labels = _standardised(model, rows)
+    inputs, labels = _standardised(model, rows, lengths)
     first = demo_starts(lengths)
     # one sequence per demo and phase: its rows, and each row's label one network step later (-1: none)
     sequences = [np.arange(f + phase, f + n, stride) for f, n in zip(first, lengths) for phase in range(min(stride, n))]
@@ -114,11 +114,13 @@ def carried_losses(model: SkillModel, demos: Sequence[DemoLike], chunk: int = 25
     return out
 
 
-def _standardised(model: SkillModel, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The model's standardised inputs ``(ΣT, F)`` and labels ``(ΣT, 6)`` of ``rows (ΣT, 19)``, float32, computed as
-    in training (numpy, float64 first)."""
+def _standardised(model: SkillModel, rows: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The model's standardised inputs ``(ΣT, F)`` and labels ``(ΣT, 6)`` of demos ``rows (ΣT, 19)``, ``lengths (D,)``,
+    float32, computed as in training (numpy, float64 first; rows paired as the model was trained,
+    :func:`skill_model.features.pair_rows`)."""
     standard_in, standard_out = model.standardisers()
-    inputs = standard_in.apply(rows)[:, feature_columns(model.config.features)].astype(np.float32)
+    paired = pair_rows(rows, lengths, model.config.stride, model.config.wrench_pairing)
+    inputs = standard_in.apply(paired)[:, feature_columns(model.config.features)].astype(np.float32)
     return inputs, standard_out.apply(rows[:, -WRENCH_DIM:]).astype(np.float32)
 
 

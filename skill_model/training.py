@@ -106,9 +106,9 @@ def _samplers(model: SkillModel, train_demos, valid_demos, memory: int, seeds) -
     def to_inputs(rows):
         return inputs.apply(rows)[:, cols]
 
-    stride, pad = model.config.stride, model.config.start_padding
-    train = SubsequenceSampler.from_demos(train_demos, to_inputs, labels.apply, memory, seeds[0], stride, pad)
-    valid = SubsequenceSampler.from_demos(valid_demos, to_inputs, labels.apply, memory, seeds[1], stride, pad)
+    stride, pad, pairing = model.config.stride, model.config.start_padding, model.config.wrench_pairing
+    train = SubsequenceSampler.from_demos(train_demos, to_inputs, labels.apply, memory, seeds[0], stride, pad, pairing)
+    valid = SubsequenceSampler.from_demos(valid_demos, to_inputs, labels.apply, memory, seeds[1], stride, pad, pairing)
     return train, valid
 
 

@@ -14,3 +14,7 @@ stride: 10             # recorded steps per network step: the skill ticks at 10 
                        # 5-20 Hz); at stride 1 it learns f_h_{t+1} ≈ f_h_t and sits in its pause mode in closed loop
 start_padding: 0       # rest rows (network steps, <= memory N) before each demo in training, and as many to
                        # prime inference: the demos' first N·stride steps become labels (docs/imitation_fidelity.md)
+wrench_pairing: same_frame  # training rows: same_frame pairs each recorded state with the wrench applied after it (eq. 3.8 on
+                       # the frames; the shipped skills); previous_step with the previous network step's wrench, as the
+                       # closed loop does: it learns to continue the push it sees in the twist and assembled 0 of 600
+                       # held-out starts (docs/skill_model.md, "Which wrench with which state")
