@@ -197,8 +197,12 @@ def test_export_at_the_skill_stride(tmp_path, normalise, all_phases):
             np.testing.assert_array_equal(grp["obs/x"][()], d.x[frames])
             np.testing.assert_array_equal(grp["obs/x_dot"][()], d.x_dot[frames])
             np.testing.assert_array_equal(grp["obs/t"][()], d.t[frames])
+            for name in ("x", "x_dot"):  # the previous step's state, the first step's own at k = 0
+                np.testing.assert_array_equal(grp[f"obs/{name}_prev"][()], getattr(d, name)[np.r_[frames[0], frames[:-1]]])
             actions, prev = grp["actions"][()], grp["obs/f_h_prev"][()]
             assert actions.dtype == prev.dtype == np.float32 and "f_h" not in grp["obs"]
+            for name, obs in grp["obs"].items():
+                assert obs.shape != actions.shape or not np.array_equal(obs[()], actions), f"obs/{name} is the action"
             np.testing.assert_allclose(actions * unit, d.f_h[frames], rtol=1e-6, atol=1e-6)
             if normalise:
                 assert np.abs(actions).max() <= 1.0
@@ -248,25 +252,44 @@ def test_export_of_a_layout_1_file(tmp_path):
         np.testing.assert_allclose(f["data/demo_1/actions"][()] * SCALE, _demo(30, 1).f_h[::5], rtol=1e-6, atol=1e-6)
 
 
-def test_robomimic_sequence_dataset_reads_the_export(recorded, tmp_path):
-    """robomimic's own loader, with the keys and settings docs/datasets.md gives (skipped without robomimic)."""
+def _documented_robomimic_config() -> dict:
+    """The robomimic config of docs/datasets.md ("Training with robomimic"): its one JSON block."""
+    text = (ROOT / "docs" / "datasets.md").read_text()
+    return json.loads(text.split("```json\n", 1)[1].split("```", 1)[0])
+
+
+def test_robomimic_reads_the_export_with_the_documented_config(recorded, tmp_path):
+    """robomimic's own config system and loader, with the config docs/datasets.md gives (skipped without robomimic)."""
     rm_dataset = pytest.importorskip("robomimic.utils.dataset")
     obs_utils = pytest.importorskip("robomimic.utils.obs_utils")
+    rm_config = pytest.importorskip("robomimic.config")
+    doc = _documented_robomimic_config()
+    cfg = rm_config.config_factory(doc["algo_name"])
+    with cfg.values_unlocked():
+        cfg.update(doc)  # a key robomimic does not know raises here
     path, _ = recorded
     shutil.copy(path, tmp_path / "demos.hdf5")
     out = tmp_path / "demos_rm.hdf5"
     export_robomimic(tmp_path / "demos.hdf5", out, 10, normalise=True, all_phases=True)
-    keys = ["x", "x_dot", "f_h_prev"]
+    keys = list(cfg.observation.modalities.obs.low_dim)
+    assert keys == ["x_prev", "x_dot_prev", "f_h_prev"]
     obs_utils.initialize_obs_utils_with_obs_specs({"obs": {"low_dim": keys, "rgb": []}})
-    ds = rm_dataset.SequenceDataset(hdf5_path=str(out), obs_keys=keys, dataset_keys=["actions", "rewards", "dones"],
-                                    seq_length=25, pad_seq_length=True, frame_stack=1, hdf5_cache_mode="all",
-                                    hdf5_normalize_obs=False, filter_by_attribute="train", load_next_obs=False)
-    assert len(ds) > 0
+    tr = cfg.train
+    ds = rm_dataset.SequenceDataset(hdf5_path=str(out), obs_keys=keys, dataset_keys=list(tr.dataset_keys),
+                                    seq_length=tr.seq_length, pad_seq_length=tr.pad_seq_length,
+                                    frame_stack=tr.frame_stack, hdf5_cache_mode=tr.hdf5_cache_mode,
+                                    hdf5_normalize_obs=tr.hdf5_normalize_obs, filter_by_attribute=tr.hdf5_filter_key,
+                                    load_next_obs=tr.hdf5_load_next_obs)
+    n = tr.seq_length
+    assert len(ds) > 0 and n == cfg.algo.rnn.horizon == 25
     item = ds[0]  # the first 25 steps of the first training demo (no end padding)
-    assert item["actions"].shape == (25, 6) and np.abs(item["actions"]).max() <= 1.0
-    assert {k: item["obs"][k].shape for k in keys} == {"x": (25, 7), "x_dot": (25, 6), "f_h_prev": (25, 6)}
+    assert item["actions"].shape == (n, 6) and np.abs(item["actions"]).max() <= 1.0
+    assert {k: item["obs"][k].shape for k in keys} == {"x_prev": (n, 7), "x_dot_prev": (n, 6), "f_h_prev": (n, 6)}
     np.testing.assert_array_equal(item["obs"]["f_h_prev"][1:], item["actions"][:-1])  # observed: the previous action
     np.testing.assert_array_equal(item["obs"]["f_h_prev"][0], 0.0)  # the demo starts at rest
+    valid = rm_dataset.SequenceDataset(hdf5_path=str(out), obs_keys=keys, dataset_keys=["actions"], seq_length=n,
+                                       filter_by_attribute=tr.hdf5_validation_filter_key, load_next_obs=False)
+    assert len(valid) > 0
 
 
 def test_export_script_writes_the_export_and_its_summary(tmp_path):

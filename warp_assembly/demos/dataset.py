@@ -330,6 +330,9 @@ def export_robomimic(
     the wrench held before it: ``actions[k - 1]``, at ``k = 0`` the wrench applied just before frame ``j``
     (source frame ``j - 1``, zero from rest). With ``normalise`` both are divided by ``action_scale``
     (:func:`normalise_actions`), so ``f_h_prev[k] == actions[k - 1]`` holds in the file either way.
+    ``obs/x_prev``, ``obs/x_dot_prev`` are the previous step's state (``x[k - 1]``; row 0: ``x[0]``): observed
+    with ``f_h_prev`` instead of ``x``, ``x_dot`` they give the pairing the project's skills train on, which
+    works in closed loop where the same-step state does not (docs/datasets.md, "Training with robomimic").
 
     ``all_phases`` writes every phase ``j = 0 … stride - 1`` of each demo as its own demo (``stride`` times the
     training windows the skill's sampler sees, whose pivots fall on any frame), else phase 0 only. Each export
@@ -400,6 +403,11 @@ def export_robomimic(
             data = dst.create_group("data")
             for i, (key, demo) in enumerate(zip(keys, out_demos)):
                 _write_demo_group(data, key, demo, order=i, normalise_by=scale if normalise else None)
+                # the state of the previous step (row 0: the first step's own, a start from rest): with f_h_prev,
+                # the rows the project's skills are trained on (docs/skill_model.md, "Which wrench with which state")
+                for name in ("x", "x_dot"):
+                    arr = getattr(demo, name)
+                    data[key]["obs"].create_dataset(f"{name}_prev", data=np.concatenate([arr[:1], arr[:-1]]))
             _write_data_attrs(data, sum(d.num_samples for d in out_demos), ds.env_args, scale)
             data.attrs["export"] = json.dumps(settings, sort_keys=True)
             grp = dst.create_group("mask")
