@@ -12,7 +12,14 @@ from dataclasses import asdict, dataclass, field
 import torch
 from torch import nn
 
-from skill_model.features import ROW_WIDTH, WRENCH_DIM, WRENCH_PAIRINGS, feature_columns, n_inputs, parse_features
+from skill_model.features import (
+    ROW_WIDTH,
+    WRENCH_DIM,
+    WRENCH_PAIRINGS,
+    feature_columns,
+    n_inputs,
+    parse_features,
+)
 from skill_model.mdn import MDNHead, MeanHead, MixtureParams, mixture_mean, mixture_nll
 from skill_model.standardise import Standardiser
 

@@ -296,7 +296,7 @@ def test_export_script_writes_the_export_and_its_summary(tmp_path):
     write_demos(tmp_path / "src.hdf5", [_demo(40, 0), _demo(35, 1)], ENV)
     run = subprocess.run([sys.executable, str(ROOT / "scripts" / "export_robomimic.py"), str(tmp_path / "src.hdf5"),
                           "stride=5", "all_phases=true", f"hydra.run.dir={tmp_path / 'run'}"],
-                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False)
     assert run.returncode == 0, run.stderr[-3000:]
     summary = json.loads(run.stdout.strip().splitlines()[-1])
     assert summary == json.loads((tmp_path / "run" / "results.json").read_text())

@@ -170,7 +170,7 @@ def test_previous_tick_policy_keeps_each_worlds_own_ticks_and_resets():
     inner = Recorder()
     policy = PreviousTickPolicy(inner)
     policy.reset()
-    frame = lambda k: torch.full((3, 7), float(k))  # noqa: E731 - the pose's first entry is the frame number
+    frame = lambda k: torch.full((3, 7), float(k))  # the pose's first entry is the frame number
     for k in range(3):
         policy.act(frame(k), torch.zeros(3, 6), torch.zeros(3, 6))
     policy.reset(torch.tensor([False, True, False]))  # world 1 starts afresh at frame 3
