@@ -126,6 +126,7 @@ def test_summary_and_start_groups(dataset_path):
     assert analysis.nearest_start_poses(ds, 5)[:4] == [0, 14, 15, 16]
 
 
+@pytest.mark.long
 def test_script_writes_every_figure_and_the_summary(dataset_path, tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(

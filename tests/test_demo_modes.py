@@ -26,6 +26,7 @@ def _dataset(bimodal: bool, demos: int = 80, frames: int = 120, seed: int = 0) -
     return DemoDataset(out, {}, {}, [f"demo_{i}" for i in range(demos)])
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("bimodal", [True, False])
 def test_two_groups_of_people_are_found_and_one_is_not(bimodal):
     r = force_modes(_dataset(bimodal), queries=40, neighbours=40)

@@ -48,6 +48,7 @@ def _signal_differs(a: np.ndarray, b: np.ndarray) -> bool:
     return float(np.abs(a[:n] - b[:n]).max()) > 1.0
 
 
+@pytest.mark.long
 def test_toy_brick_demos_from_one_start_succeed_and_differ(toy_demos, toy_fixed):
     demos, stats = toy_demos
     assert len(demos) == 4 and all(d.meta["success"] for d in demos)
@@ -180,6 +181,7 @@ def test_quat_to_rotvec_inverts_quat_from_rotvec():
     torch.testing.assert_close(quat_to_rotvec(-q), rv, atol=1e-9, rtol=0)  # q and -q: the same rotation
 
 
+@pytest.mark.long
 def test_recording_is_deterministic_under_a_seed(toy_fixed):
     cfg = RecordConfig(num_demos=1, num_worlds=2, num_operators=2, max_duration_s=30.0, seed=5, progress=False)
     sim = AssemblySim(toy_fixed, 2)  # reused: a run resets every world it uses
@@ -192,6 +194,7 @@ def test_recording_is_deterministic_under_a_seed(toy_fixed):
     assert _signal_differs(a[0].f_h, c[0].f_h)
 
 
+@pytest.mark.long
 def test_draining_keeps_the_first_successes_in_trial_order_not_the_first_to_finish(toy_fixed):
     """Eight people start at once and three demos are wanted: stopping at the third success keeps the three
     quickest trials; draining lets every started trial end and keeps the three lowest-numbered successes, so
@@ -212,6 +215,7 @@ def test_draining_keeps_the_first_successes_in_trial_order_not_the_first_to_fini
     assert max(drained_s) > max(cut_s)  # the slower trials the cut-off lost
 
 
+@pytest.mark.long
 def test_a_persons_experience_counts_their_earlier_trials_in_session_order(toy_fixed):
     """Six worlds start at once with two people taking turns: trial j is person j mod 2's (j // 2)-th trial.
     The behaviour before the fix (``session_experience=False``) gave every trial of that first batch experience 0."""
@@ -228,6 +232,7 @@ def test_a_persons_experience_counts_their_earlier_trials_in_session_order(toy_f
             assert op["experience"] == pytest.approx(1.0 - np.exp(-done / op["learning_trials"]), rel=1e-5)
 
 
+@pytest.mark.long
 def test_record_demos_script_writes_a_loadable_dataset(tmp_path):
     out = tmp_path / "run"
     data = tmp_path / "demos.hdf5"

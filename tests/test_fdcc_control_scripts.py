@@ -176,6 +176,7 @@ CHECKS = {
 }
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("script", sorted(SCRIPTS))
 def test_experiment_script_smoke(script, tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / script), "smoke=true", f"hydra.run.dir={tmp_path}",

@@ -294,6 +294,7 @@ def test_settling_times_and_the_matched_thesis_gains():
     assert ideal_rates(0.025, 500.0, 0.0025, 0.02, 0.9)["zeta"] == pytest.approx(0.9218, abs=1e-4)
 
 
+@pytest.mark.long
 def test_compare_script_smoke(tmp_path):
     """The script runs; with measured q_dot the reference's forward Euler never starts moving (a finding of
     docs/fdcc.md), while the reference preset does."""

@@ -71,6 +71,7 @@ def test_timing_smoke(tmp_path):
     assert all(v > 0 for v in med.values())
 
 
+@pytest.mark.long
 def test_study_script_writes_into_hydra_run_dir(tmp_path):
     subprocess.run([sys.executable, str(ROOT / "scripts" / "study_conditioning.py"), "--config-name",
                     "study_conditioning_smoke", f"hydra.run.dir={tmp_path}"], check=True, cwd=ROOT,

@@ -503,6 +503,7 @@ def test_reproduce_smoke_runs_everything_and_reports_every_finding(tmp_path):
     assert [(f["key"], f["verdict"], f["ours"]) for f in again] == [(f["key"], f["verdict"], f["ours"]) for f in findings]
 
 
+@pytest.mark.long
 def test_only_none_writes_the_page_of_an_unrun_size_with_every_job_pending(tmp_path):
     """only=[] starts no job: every job of the plan is listed as pending and every finding as not run."""
     out, docs = tmp_path / "empty", tmp_path / "docs"

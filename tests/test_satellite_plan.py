@@ -42,6 +42,7 @@ def test_uncertain_preset_widens_only_the_start(uncertain_task):
     assert plan_for_task(uncertain_task).names == ("line_up", "enter", "plates", "seat")
 
 
+@pytest.mark.long
 def test_hasty_operators_assemble_the_cube_from_uncertain_starts(uncertain_task, tmp_path):
     cfg = RecordConfig(num_demos=4, num_worlds=4, num_operators=4, max_duration_s=40.0, seed=5, progress=False,
                        family=_family("hasty"))

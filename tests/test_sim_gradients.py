@@ -246,6 +246,7 @@ def test_bad_input_is_rejected(task, dsim, device):
         sliding_case(make_task("toy_brick"), 1, 3, torch.Generator())
 
 
+@pytest.mark.long
 def test_fit_script_writes_results_and_plot(tmp_path):
     cmd = [sys.executable, str(ROOT / "scripts" / "fit_contact_params.py"), f"hydra.run.dir={tmp_path}",
            "case.worlds=1", "case.frames=10", "fit.iterations=2"]

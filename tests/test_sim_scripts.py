@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -18,6 +19,7 @@ def rrd_entities(path):
     return subprocess.run([*cli, "rrd", "print", path], check=True, capture_output=True, text=True, timeout=120).stdout
 
 
+@pytest.mark.long
 def test_simulate_script_writes_recording_plot_and_results(tmp_path):
     run = subprocess.run(
         [sys.executable, "scripts/simulate.py", "num_worlds=3", "duration_s=0.3", "record_worlds=2",

@@ -186,6 +186,7 @@ def _run(args, timeout=240):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.long
 def test_eval_skill_script_on_a_tiny_checkpoint(tmp_path):
     data = tmp_path / "tiny.hdf5"
     _tiny_dataset(data)
@@ -249,6 +250,7 @@ def test_eval_skill_script_on_a_tiny_checkpoint(tmp_path):
     assert redone["rollouts"] == 5 and "success_rate" in redone and (tmp_path / "eval" / "rollouts.csv").is_file()
 
 
+@pytest.mark.long
 def test_baselines_sweep_smoke_and_plot(tmp_path):
     data = tmp_path / "tiny.hdf5"
     _tiny_dataset(data)
@@ -280,6 +282,7 @@ class _Logged:
         return f
 
 
+@pytest.mark.long
 def test_teachers_in_closed_loop_act_exactly_as_in_their_recording():
     """The imitation-fidelity baseline is the recording's own people: from a recorded demo's start, with its
     operator and experience (0, the session's first trials), ``TeacherPolicy`` in ``evaluate`` applies the
@@ -314,6 +317,7 @@ def test_teachers_in_closed_loop_act_exactly_as_in_their_recording():
     assert result.time_to_success[d.meta["trial"]] == pytest.approx(d.meta["duration_s"] - (settle - 1) * 0.01, abs=1e-6)
 
 
+@pytest.mark.long
 def test_teachers_can_be_the_people_of_a_recording_as_they_were(tmp_path):
     """``recorded_people`` reads each training demo's person and trials-done back from a dataset (trial j of person
     j mod N comes after j // N of theirs); a ``TeacherPolicy`` given them draws every trial's pair from those."""
@@ -338,6 +342,7 @@ def test_teachers_can_be_the_people_of_a_recording_as_they_were(tmp_path):
         TeacherPolicy(task, 2, OperatorFamily(), num_operators=2, recorded=(torch.tensor([2]), torch.tensor([0.0])))
 
 
+@pytest.mark.long
 def test_a_copied_model_takes_over_its_evaluation_only_under_the_same_settings(tmp_path):
     """reuse_trained in a sweep job: the checkpoint copied from another sweep brings its evaluation along when that
     ran under the same settings — byte for byte what evaluating again gives — and is evaluated anew otherwise."""

@@ -33,6 +33,7 @@ def _run(run_dir, data, *overrides):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.long
 def test_train_skill_script_smoke_and_resume(tmp_path):
     data = tmp_path / "tiny.hdf5"
     _write_tiny_dataset(data)
@@ -49,6 +50,7 @@ def test_train_skill_script_smoke_and_resume(tmp_path):
     np.testing.assert_array_equal(second["final_eval_loss"], fresh["final_eval_loss"])
 
 
+@pytest.mark.long
 def test_train_skill_script_memoryless_baseline(tmp_path):
     data = tmp_path / "tiny.hdf5"
     _write_tiny_dataset(data)
@@ -77,6 +79,7 @@ def _state(checkpoint):
     return load_checkpoint(checkpoint)["model_state"]
 
 
+@pytest.mark.long
 def test_a_model_trained_already_is_taken_over_not_trained_again(tmp_path):
     """reuse_trained: a run with the same training inputs copies the finished one (bit for bit what training
     would have given, since a fresh run reproduces it exactly); a changed seed, mask or dataset trains anew."""

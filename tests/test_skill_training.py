@@ -105,6 +105,7 @@ def _bimodal_demos(n, seed, steps=200):
     return demos
 
 
+@pytest.mark.long
 def test_mse_averages_the_modes_and_the_mdn_recovers_both(tmp_path):
     torch.set_num_threads(2)
     tr, va = _bimodal_demos(20, 0), _bimodal_demos(4, 1)
@@ -165,6 +166,7 @@ def test_killed_run_resumes_to_the_same_curve(tmp_path, wrench_input_noise):
         train(ModelConfig(units=9, k=3), tr, va, tc, tmp_path / "run", progress=False)
 
 
+@pytest.mark.long
 def test_wrench_input_noise_breaks_the_persistence_shortcut(tmp_path):
     """In the synthetic demos the next wrench equals the current one within a segment, so a model fed
     ``f_h`` leans on it; trained with noise on that input, its prediction depends far less on ``f_h``
