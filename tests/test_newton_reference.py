@@ -45,7 +45,6 @@ def test_wall_contact_friction_slows_the_insertion():
 
 
 def test_mujoco_without_backend_raises_a_clear_error():
-    pytest.importorskip("newton")
     try:
         import mujoco_warp  # noqa: F401
         pytest.skip("mujoco_warp is installed")

@@ -521,8 +521,7 @@ def test_only_none_writes_the_page_of_an_unrun_size_with_every_job_pending(tmp_p
 @pytest.mark.long
 def test_sweep_runs_on_the_submitit_local_launcher(tmp_path):
     """The cluster path: the same sweep through hydra-submitit-launcher's local executor."""
-    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
-    out = tmp_path / "sub"
+    out = tmp_path / "sub"  # hydra-submitit-launcher is in the [dev] extra: a missing plugin fails, not skips
     proc = _reproduce([f"hydra.run.dir={out}", "progress=false", "launcher=submitit_local", "only=[demos_default,sweep_k_default]"],
                       tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]

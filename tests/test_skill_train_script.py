@@ -8,9 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-dataset = pytest.importorskip("warp_assembly.demos.dataset", reason="warp_assembly.demos.dataset is not on main yet")
-
-from skill_model.synthetic import synthetic_demos  # noqa: E402
+from skill_model.synthetic import synthetic_demos
+from warp_assembly.demos import dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 
