@@ -266,6 +266,8 @@ def test_session_records_successful_demos_consistent_with_the_sim(tmp_path):
         assert demo.meta["duration_s"] == pytest.approx((T - 1) * DT)
         assert demo.meta["operator"]["device"] == "fake" and demo.meta["seed"] == 5
         assert demo.meta["operator"]["teach_device"]["bound"] == pytest.approx(BOUND.tolist())
+    # the file's action scale is the device's bound, so its actions normalise into [-1, 1]
+    np.testing.assert_array_equal(ds.action_scale, BOUND.numpy().astype(np.float64))
     assert [d.meta["session_trial"] for d in ds.demos] == [0, 1, 2]
     assert len({d.num_samples for d in ds.demos}) > 1  # different random start poses
 

@@ -419,7 +419,8 @@ def run_session(
     kept = 0
     while kept < n_demos:
         start = task.sample_start_poses(1, generator)[0]
-        meta = {"operator": operator, "sim_params": env_args["env_kwargs"], "session_trial": len(outcomes)}
+        meta = {"operator": operator, "sim_params": env_args["env_kwargs"], "session_trial": len(outcomes),
+                "action_scale": model.bound.cpu().numpy().astype(np.float64)}  # the device's bound, as recorded demos
         outcome = record_demo(
             sim, model, device, start, task_name=task.name, cfg=cfg, meta=meta, viewer=viewer, clock=clock, sleep=sleep
         )
