@@ -37,7 +37,7 @@ from fdcc_batched.virtual_model import VirtualModel, virtual_body_inertias
 from fdcc_batched.warp_chain import ChainData, chain_data, chain_funcs
 from warp_assembly.geometry.sdf import SdfShape
 from warp_assembly.sim.coupling import CouplingParams
-from warp_assembly.sim.kernels import cpu_flags_with_inlining, frame_world, import_target
+from warp_assembly.sim.kernels import cpu_flags_with_inlining, frame_world_func, import_target
 from warp_assembly.sim.model import Samples, StepParams
 
 from .controller import SkillController
@@ -143,10 +143,11 @@ def wrench_to_base(R_B_O: wp.mat33d, w: wp.spatial_vector) -> wp.spatial_vectord
 
 
 @functools.cache
-def _kernel(n: int):
-    """The arm-loop kernel for ``n``-joint arms."""
+def _kernel(n: int, clearance_bounds: bool):
+    """The arm-loop kernel for ``n``-joint arms, the held part's frame with or without clearance bounds."""
     c = chain_funcs(n)
     fdcc_cycle = cycle_func(n)
+    frame_world = frame_world_func(clearance_bounds)
     Vn = c.Vn
 
     def arm_loop(
@@ -197,6 +198,8 @@ def _kernel(n: int):
         anchor_s: wp.array2d(dtype=wp.vec3),
         anchor_stamp: wp.array2d(dtype=wp.int32),
         clock: wp.array(dtype=wp.int32),
+        clearance: wp.array2d(dtype=wp.float32),
+        cluster_clearance: wp.array2d(dtype=wp.float32),
         cycles: int,
         world_offset: int,
     ):
@@ -243,14 +246,15 @@ def _kernel(n: int):
             import_target(data.target_x, data.target_x_dot, target_q, target_qd, status, b)
             frame_world(passive, active, active_samples, passive_samples, step, coupling, f_h, target_q, target_qd,
                         body_q, body_qd, status, contact_wrench, max_depth, contact_count, cache_pose, cache_valid,
-                        active_masks, passive_masks, coupling_wrench, anchor_s, anchor_stamp, clock, b)
+                        active_masks, passive_masks, coupling_wrench, anchor_s, anchor_stamp, clock, clearance,
+                        cluster_clearance, b)
             w_B = wrench_to_base(cell.R_B_O, coupling_wrench[b])
             data.world_time[b] = data.world_time[b] + cell.frame_dt
         data.T_B_E[b] = T
         data.twist_E[b] = tw
         data.wrench[b] = w_B
 
-    key = f"skill_controller_arm_loop_n{n}"
+    key = f"skill_controller_arm_loop_n{n}_b{int(clearance_bounds)}"
     return wp.Kernel(arm_loop, key=key, module=wp.get_module(f"skill_controller.arm_loop.{key}"))
 
 
@@ -339,7 +343,7 @@ class ArmLoop:
         self._args = [fk_chain, *fdcc.cycle_arguments(), _wp(wrench._x_d, f64), _wp(wrench._zeros, f64),
                       _wp(self._f_d, f64), _wp(st.q, f64), _wp(st.q_dot, f64), _wp(st.f_n, f64), _wp(self._ctl_x, f64),
                       _wp(st.status, wp.int8), cell, data, *sim_in, *sim_out]
-        kernel = _kernel(n)
+        kernel = _kernel(n, plant.sim.clearance_bounds)
         self._launches = {offset: wp.launch(kernel, dim=count, device=plant._wp_device,
                                             inputs=[*self._args, 0, offset], record_cmd=True)
                           for offset, count in plant.sim.chunks}

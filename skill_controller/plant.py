@@ -249,8 +249,9 @@ class ArmHeldPlant:
                          d_lin=float(cell.held_damping[0]), d_rot=float(cell.held_damping[1]))
         if threads is None and self.num_worlds < 256:
             threads = 1
+        # an arm holds its part pressed in contact for seconds at 500 Hz: the bounds skip most samples there
         self.sim = AssemblySim(task, self.num_worlds, params=params, device=str(device), threads=threads,
-                               coupling=cell.coupling, nonfinite_input="flag")
+                               coupling=cell.coupling, nonfinite_input="flag", clearance_bounds=True)
         self.sensor = WristSensor(cell.sensor, self.num_worlds, self.period, device=self.device)
         vel = torch.as_tensor(self.robot.spec.velocity, **kw)
         self._vmax = torch.where(torch.isfinite(vel), vel, torch.full_like(vel, 10.0))

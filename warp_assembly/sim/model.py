@@ -47,7 +47,9 @@ class Samples:
 @wp.struct
 class StepParams:
     """``SimParams`` for the kernels (SI units, see ``params.py``) plus the active part's bounding sphere
-    (``bound_center`` in A, ``bound_radius`` m) and the cluster-cache constants (``cache_pad``, ``reach``, m)."""
+    (``bound_center`` in A, ``bound_radius`` m), the cluster-cache constants (``cache_pad``, ``reach``, m)
+    and whether each part's SDF is built of boxes and cylinders (``lipschitz_*``: 1-Lipschitz, so the frame
+    kernel's clearance bounds may skip its samples, ``kernels.frame_world``)."""
 
     h: float
     substeps: wp.int32
@@ -70,6 +72,8 @@ class StepParams:
     bound_radius: float
     cache_pad: float
     reach: float
+    lipschitz_active: wp.int32
+    lipschitz_passive: wp.int32
 
 
 def make_samples(points: np.ndarray, cell: float, device: str) -> Samples:
@@ -114,8 +118,9 @@ def default_cluster_cell(task: AssemblyTask) -> float:
     return max(float(np.max(task.active.mesh.extents)) / 4.0, 1e-4)
 
 
-def step_params(p: SimParams, active: Part) -> StepParams:
-    """Pack ``SimParams`` (and the active part's bounding sphere) for the kernel."""
+def step_params(p: SimParams, active: Part, passive: Part | None = None) -> StepParams:
+    """Pack ``SimParams`` (and the active part's bounding sphere) for the kernel; ``passive`` (the frame kernel's
+    clearance bounds) may be left out by kernels that evaluate every sample."""
     sp = StepParams()
     sp.h = p.dt
     sp.substeps = p.substeps
@@ -143,6 +148,9 @@ def step_params(p: SimParams, active: Part) -> StepParams:
     extent = float(np.max(pts.max(0) - pts.min(0)))
     sp.cache_pad = 0.02 * extent
     sp.reach = float(np.linalg.norm(centre) + 2.0 * sp.bound_radius + 2.0 * sp.cache_pad)
+    # primitives are exact distances (the parts' sdf_shape); grid and mesh parts have none
+    sp.lipschitz_active = int(bool(active.primitives))
+    sp.lipschitz_passive = int(passive is not None and bool(passive.primitives))
     return sp
 
 

@@ -18,7 +18,7 @@ import warp as wp
 
 from assembly_common.pose import quat_angle
 from warp_assembly.sim.coupling import CouplingConfig, no_coupling
-from warp_assembly.sim.kernels import frame_kernel, import_target_kernel
+from warp_assembly.sim.kernels import frame_kernel, frame_kernel_bounded, import_target_kernel
 from warp_assembly.sim.model import (
     check_start_poses,
     check_start_twists,
@@ -80,11 +80,16 @@ class AssemblySim:
             chunks run in parallel). Default: the number of usable cores. Ignored on CUDA.
         coupling: hold the active part with a 6-D spring-damper towards a target pose given to every
             :meth:`step` (an arm's flange, ``coupling.py``); ``None`` = a free part steered by ``f_h`` alone.
+        clearance_bounds: skip the contact samples that provably cannot touch, by bounds kept per sample
+            (``kernels.frame_world_func``); results are bit for bit the same either way. Pays where parts dwell in
+            contact (the toy brick pushed into its slot: 2.3x per frame; an arm's held part), costs where every
+            sample stays close (the sliding peg of ``scripts/bench_sim.py``: 0.7x).
     """
 
     def __init__(self, task: AssemblyTask, num_worlds: int, params: SimParams | None = None, device: str = "cpu",
                  cluster_cell: float | None = None, nonfinite_input: str = "flag", threads: int | None = None,
-                 wrench_limit: tuple[float, float] = DEFAULT_WRENCH_LIMIT, coupling: CouplingConfig | None = None):
+                 wrench_limit: tuple[float, float] = DEFAULT_WRENCH_LIMIT, coupling: CouplingConfig | None = None,
+                 clearance_bounds: bool = False):
         if int(num_worlds) < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         if nonfinite_input not in ("raise", "flag"):
@@ -102,7 +107,9 @@ class AssemblySim:
         geo = contact_geometry(task, self.device, cluster_cell)
         self._passive_shape, self._active_shape = geo.passive_shape, geo.active_shape
         self._active_samples, self._passive_samples = geo.active_samples, geo.passive_samples
-        self._step_params = step_params(self.params, task.active)
+        self._step_params = step_params(self.params, task.active, task.passive)
+        self.clearance_bounds = bool(clearance_bounds)
+        self._frame_kernel = frame_kernel_bounded if self.clearance_bounds else frame_kernel
         self.coupling = coupling
         self._coupling = no_coupling() if coupling is None else coupling.to_warp()
         d = self.device
@@ -125,6 +132,11 @@ class AssemblySim:
         self._anchor_s = wp.zeros((B, max(samples, 1)), dtype=wp.vec3, device=d)
         self._anchor_stamp = wp.zeros((B, max(samples, 1)), dtype=wp.int32, device=d)
         self._clock = wp.zeros(B, dtype=wp.int32, device=d)
+        # clearance bounds per sample and per cluster (active, then passive; kernels.frame_world), written by the
+        # refresh that recomputes a world's cluster masks before any is read
+        self._clearance = wp.zeros((B, max(samples, 1)), dtype=wp.float32, device=d)
+        clusters = self._active_samples.clusters + self._passive_samples.clusters
+        self._cluster_clearance = wp.zeros((B, max(clusters, 1)), dtype=wp.float32, device=d)
         # one recorded frame in export_state_kernel's (frames, B, 7) / (frames, B, 6) layout
         self._x = wp.zeros((1, B, 7), dtype=wp.float32, device=d)
         self._x_dot = wp.zeros((1, B, 6), dtype=wp.float32, device=d)
@@ -216,7 +228,7 @@ class AssemblySim:
         inputs, outputs = self.frame_arguments(wp.from_torch(self._f_h, dtype=wp.spatial_vector))
 
         def launch(offset, n):
-            wp.launch(frame_kernel, dim=n, device=self.device, inputs=[*inputs, offset], outputs=outputs)
+            wp.launch(self._frame_kernel, dim=n, device=self.device, inputs=[*inputs, offset], outputs=outputs)
 
         self.map_chunks(launch)
         self.time += self.params.frame_dt
@@ -231,7 +243,7 @@ class AssemblySim:
                  self._step_params, self._coupling, f_h, self._target_q, self._target_qd],
                 [self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count, self._cache_pose,
                  self._cache_valid, self._active_masks, self._passive_masks, self._coupling_wrench, self._anchor_s,
-                 self._anchor_stamp, self._clock])
+                 self._anchor_stamp, self._clock, self._clearance, self._cluster_clearance])
 
     @property
     def chunks(self) -> list[tuple[int, int]]:
