@@ -333,10 +333,16 @@ def _run_config(over: dict[str, str]) -> dict:
     return yaml.safe_load((Path(over["hydra.run.dir"]) / ".hydra" / "config.yaml").read_text())
 
 
-def _demos_in(path: str) -> int:
-    from warp_assembly.demos.dataset import load_demos
+def _demos_in(path: str, masks: str | None = None, minus: str | None = None) -> int:
+    """Demos in the dataset at ``path``, or in the union of its filter keys ``masks`` (``"a+b"``) less those of
+    ``minus``, read with h5py (not through the loader under test)."""
+    import h5py
 
-    return len(load_demos(Path(path)))
+    with h5py.File(path, "r") as f:
+        if masks is None:
+            return len(f["data"])
+        keys = set().union(*(set(f["mask"][m][()]) for m in masks.split("+")))
+        return len(keys - (set(f["mask"][minus][()]) if minus else set()))
 
 
 def _expect(cond: bool, what: str) -> str | None:
@@ -356,17 +362,24 @@ def known_value(argv: list[str], last_line: str) -> str | None:
     if res is None and script not in ("replay.py",):
         return f"{script} left no results.json and printed no JSON last line (last line: {last_line[:200]!r})"
     if script == "train_skill.py":
-        return _expect(res["train_demos"] + res["valid_demos"] == _demos_in(over["dataset"]),
-                       f"train + valid demos {res['train_demos']} + {res['valid_demos']} != the dataset's")
+        cfg = _run_config(over)
+        train = _demos_in(over["dataset"], cfg["train_mask"], cfg["valid_mask"])
+        valid = _demos_in(over["dataset"], cfg["valid_mask"])
+        return _expect((res["train_demos"], res["valid_demos"]) == (train, valid),
+                       f"train / valid demos {res['train_demos']} / {res['valid_demos']} != the masks' {train} / {valid}")
     if script == "eval_skill.py":
-        if "--config-name" in argv and run is None:  # a sweep: its last job printed the line
-            return _expect(js is not None and js["rollouts"] == int(over.get("eval.rollouts", js["rollouts"])),
-                           f"sweep job rollouts {js and js.get('rollouts')} != eval.rollouts")
-        return _expect(res["rollouts"] == int(over["eval.rollouts"]) and res["task"] == over.get("task", res["task"]),
-                       f"rollouts {res['rollouts']} / task {res['task']} != {over.get('eval.rollouts')} / {over.get('task')}")
+        if "hydra.sweep.dir" in over:  # a sweep: every job it ran evaluated the rollouts asked for
+            jobs = [json.loads(p.read_text()) for p in Path(over["hydra.sweep.dir"]).rglob("results.json")]
+            asked = int(over["eval.rollouts"]) if "eval.rollouts" in over else jobs and jobs[0]["rollouts"]
+            return _expect(jobs and all(j["rollouts"] == asked for j in jobs),
+                           f"sweep jobs evaluated {[j['rollouts'] for j in jobs]} rollouts, asked for {asked}")
+        task = _run_config(over)["task"]["name"]
+        return _expect(res["rollouts"] == int(over["eval.rollouts"]) and res["task"] == task,
+                       f"rollouts {res['rollouts']} / task {res['task']} != {over.get('eval.rollouts')} / {task}")
     if script == "eval_skill_controller.py":
-        return _expect(res["trials"] == int(over["trials"]) and res["task"] == over.get("task", "toy_brick"),
-                       f"trials {res['trials']} / task {res['task']} != the arguments'")
+        task = _run_config(over)["task"]["name"]
+        return _expect(res["trials"] == int(over["trials"]) and res["task"] == task,
+                       f"trials {res['trials']} / task {res['task']} != {over['trials']} / {task}")
     if script == "simulate.py":
         frames = round(float(over["duration_s"]) / 0.01)
         return _expect(res["worlds"] == int(over["num_worlds"]) and res["frames"] == frames and res["unstable"] == {},
@@ -376,10 +389,9 @@ def known_value(argv: list[str], last_line: str) -> str | None:
         return _expect(res["demos"] == int(over["num_demos"]) == _demos_in(res["dataset"]),
                        f"recorded {res['demos']} demos, asked for {over['num_demos']}")
     if script == "analyze_dataset.py":
-        dataset = next(a for a in argv[1:] if a.endswith((".hdf5", ".h5")) and "=" not in a)
-        q = res["duration_quartiles_s"]
-        return _expect(res["demos"] == _demos_in(dataset) and q[0] <= q[1] <= q[2],
-                       f"{res['demos']} demos, quartiles {q}")
+        dataset = over.get("dataset") or next(a for a in argv[1:] if a.endswith((".hdf5", ".h5")) and "=" not in a)
+        n, q = _demos_in(dataset, over.get("mask")), res["duration_quartiles_s"]
+        return _expect(res["demos"] == n and q[0] <= q[1] <= q[2], f"{res['demos']} demos (the file's: {n}), quartiles {q}")
     if script == "export_robomimic.py":  # every source demo once per phase (the fixture's are longer than a stride)
         stride = int(over.get("stride", 10))
         phases = stride if over.get("all_phases") == "true" else 1
