@@ -282,6 +282,9 @@ class ArmLoop:
         if not fdcc.fused:
             raise ValueError(f"the arm loop runs FDCC's fused cycle, which needs a float64 robot and mapping 'fd' or "
                              f"'jt'; got {plant.robot.dtype} and {fdcc.config.mapping!r}")
+        if plant.servo is None or ctl.wrench.state is None:
+            raise ValueError("reset the plant and the controller before making their arm loop "
+                             "(ctl.reset(plant.reset(starts)))")
         self.plant, self.ctl = plant, ctl
         B, n = plant.num_worlds, plant.robot.dof
         L = plant.cell.servo.latency_cycles
@@ -379,7 +382,9 @@ class ArmLoop:
             plant.sensor.draw_noise(self._noise[:n])
         for cmd in self._launches.values():
             cmd.set_param_at_index(len(self._args), n)
-        sim.map_chunks(lambda offset, count: self._launches[offset].launch())
+        # on CUDA in torch's stream, after the noise and the tick's wrench (one chunk there)
+        stream = None if plant.device.type == "cpu" else wp.stream_from_torch(plant.device)
+        sim.map_chunks(lambda offset, count: self._launches[offset].launch(stream))
         # the clocks add one period per cycle, as the step-by-step path does (a product would round otherwise)
         for _ in range(n):
             plant.time += plant.period

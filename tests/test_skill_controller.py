@@ -408,8 +408,9 @@ def _state(plant, ctl):
 
 @pytest.mark.parametrize("cell", [CellConfig(), CellConfig(T_E_S=(0.0, 0.002, 0.03, 0.0, 0.0, 0.7),
                                                            servo=ServoConfig(substeps=3, latency_cycles=2),
-                                                           sensor=SensorConfig(cutoff_hz=math.inf, seed=3))],
-                         ids=["default", "sensor_frame_latency_2"])
+                                                           sensor=SensorConfig(cutoff_hz=math.inf, seed=3)),
+                                  _ideal_cell()],
+                         ids=["default", "sensor_frame_latency_2", "quiet_no_latency"])
 def test_fused_arm_loop_equals_the_step_by_step_path(toy, shipped, cell):
     """ArmLoop.run(n) is n rounds of plant.step(ctl.step(plant.measure())) bit for bit: the same ticks, sensor
     noise, FDCC cycles, servos, contact and clocks, also across runs that stop mid-hold and step-by-step cycles in
