@@ -200,6 +200,8 @@ def _kernel(n: int, clearance_bounds: bool):
         clock: wp.array(dtype=wp.int32),
         clearance: wp.array2d(dtype=wp.float32),
         cluster_clearance: wp.array2d(dtype=wp.float32),
+        bound_pose: wp.array(dtype=wp.transform),
+        odometer: wp.array2d(dtype=wp.float64),
         cycles: int,
         world_offset: int,
     ):
@@ -247,7 +249,7 @@ def _kernel(n: int, clearance_bounds: bool):
             frame_world(passive, active, active_samples, passive_samples, step, coupling, f_h, target_q, target_qd,
                         body_q, body_qd, status, contact_wrench, max_depth, contact_count, cache_pose, cache_valid,
                         active_masks, passive_masks, coupling_wrench, anchor_s, anchor_stamp, clock, clearance,
-                        cluster_clearance, b)
+                        cluster_clearance, bound_pose, odometer, b)
             w_B = wrench_to_base(cell.R_B_O, coupling_wrench[b])
             data.world_time[b] = data.world_time[b] + cell.frame_dt
         data.T_B_E[b] = T

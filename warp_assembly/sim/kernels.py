@@ -59,6 +59,8 @@ DEPTH_JUMP_SLACK = wp.constant(2.0e-5)
 # a sample is skipped while its clearance bound exceeds this much (m, times 1 + the scene's length scale in m):
 # far above the float32 rounding of the sample positions and distances it must cover (~1e-7 relative)
 CLEARANCE_SLACK = wp.constant(2.0e-5)
+# the bounds' reference pose follows the part once it moved this fraction of `cache_pad` from it
+BOUND_SHIFT = wp.constant(0.125)
 
 
 @wp.func
@@ -138,6 +140,8 @@ def frame_world_func(clearance_bounds: bool):
         clock_out: wp.array(dtype=wp.int32),
         clearance_out: wp.array2d(dtype=wp.float32),
         cluster_clearance_out: wp.array2d(dtype=wp.float32),
+        bound_pose_out: wp.array(dtype=wp.transform),
+        odometer_out: wp.array2d(dtype=wp.float64),
         tid: int,
     ):
         """One frame of world ``tid`` (arrays are (B,), masks (B, clusters), anchors (B, samples): active samples,
@@ -152,14 +156,18 @@ def frame_world_func(clearance_bounds: bool):
 
         Clearance bounds (the ``clearance_bounds`` variant only; ``clearance_out`` per sample,
         ``cluster_clearance_out`` per cluster, active then passive):
-        an evaluated sample stores ``phi - m``, its signed distance less how far it had moved from where it was at
-        the cache pose (``m``: ``|dp| + angle * lever`` from that pose). SDFs of boxes and cylinders, and their
-        unions and cuts, are 1-Lipschitz, so the sample's distance now is at least ``phi - m - m_now``: while that
-        exceeds a slack it cannot penetrate and is skipped, its stored bound staying valid; a cluster whose smallest
-        bound allows it is skipped whole. Only samples that cannot touch are skipped, so the contacts, their order
-        and every result are those of evaluating all (the refresh that recomputes the cluster masks evaluates every
-        sample and restarts the bounds). Parts with grid or mesh primitives, whose distances are not exactly
-        1-Lipschitz, evaluate every sample."""
+        an evaluated sample stores its signed distance ``phi`` less ``m``, how far it may have moved from where it
+        is at the reference pose ``bound_pose_out`` (``|dp| + angle * lever``, the lever bounding its cluster's
+        points' distance from A's origin), plus how far the reference itself has moved since the cluster masks'
+        refresh (``odometer_out``: summed translations and rotations, the rotations times that lever). SDFs of
+        boxes and cylinders, and their unions and cuts, are 1-Lipschitz, so by the triangle inequality its distance
+        now is at least ``stored - odometer - m_now``: while that exceeds a slack it cannot penetrate and is skipped,
+        its stored bound staying valid; a cluster whose smallest bound allows it is skipped whole. The reference
+        follows the part in steps of ``BOUND_SHIFT * cache_pad``, so a part that dwells (jitter) keeps tight
+        bounds and one that slides adds only its path. Only samples that cannot touch are skipped, so the
+        contacts, their order and every result are those of evaluating all (the refresh evaluates every sample and
+        restarts the bounds). Parts with grid or mesh primitives, whose distances are not exactly 1-Lipschitz,
+        evaluate every sample."""
         if status_out[tid] != wp.static(Status.OK.value):
             return
         fh = f_h_in[tid]
@@ -201,6 +209,10 @@ def frame_world_func(clearance_bounds: bool):
         clock = clock_out[tid]
         na = active_samples.points.shape[0]
         nca = active_samples.clusters
+        if wp.static(clearance_bounds):
+            Xb = bound_pose_out[tid]
+            odo_p = odometer_out[tid, 0]
+            odo_th = odometer_out[tid, 1]
 
         for _s in range(prm.substeps):
             stamp = clock + _s
@@ -240,21 +252,32 @@ def frame_world_func(clearance_bounds: bool):
                     valid = 1
                 if wp.static(clearance_bounds):
                     # the bounds of each part whose SDF is 1-Lipschitz: kept (each evaluation stores one), and
-                    # checked except in a refresh, whose cache pose is the current one
+                    # checked except in a refresh, which restarts them at the current pose
                     keep_passive = prm.lipschitz_passive != 0
                     keep_active = prm.lipschitz_active != 0
                     check_passive = keep_passive and not refresh
                     check_active = keep_active and not refresh
+                    if refresh:
+                        Xb = wp.transform(p, q)
+                        odo_p = wp.float64(0.0)
+                        odo_th = wp.float64(0.0)
                     p_c = wp.transform_get_translation(Xc)
-                    dp_c = float(0.0)
-                    th_c = float(0.0)
+                    dp_b = float(0.0)
+                    th_b = float(0.0)
                     slack = float(0.0)
                     if check_passive or check_active:
-                        # the part's motion from the cache pose; the angle by atan2, exact at the small angles that
+                        # the part's motion from the reference; the angle by atan2, exact at the small angles that
                         # matter here (acos loses those below ~1e-3 rad)
-                        dp_c = wp.length(p - p_c)
-                        dq_c = q * wp.quat_inverse(wp.transform_get_rotation(Xc))
-                        th_c = 2.0 * wp.atan2(wp.length(wp.vec3(dq_c[0], dq_c[1], dq_c[2])), wp.abs(dq_c[3]))
+                        dp_b = wp.length(p - wp.transform_get_translation(Xb))
+                        dq_b = q * wp.quat_inverse(wp.transform_get_rotation(Xb))
+                        th_b = 2.0 * wp.atan2(wp.length(wp.vec3(dq_b[0], dq_b[1], dq_b[2])), wp.abs(dq_b[3]))
+                        if dp_b + th_b * prm.reach > BOUND_SHIFT * prm.cache_pad:
+                            # the reference moves to the part; the odometers take the step, rounded up
+                            odo_p = odo_p + wp.float64(dp_b * (1.0 + 1.0e-6) + 1.0e-9)
+                            odo_th = odo_th + wp.float64(th_b + 1.0e-6)
+                            Xb = wp.transform(p, q)
+                            dp_b = 0.0
+                            th_b = 0.0
                         slack = CLEARANCE_SLACK * (1.0 + wp.length(p) + prm.reach)
                 # active samples against the passive solid (normal: out of the passive part)
                 for c in range(active_samples.clusters):
@@ -266,11 +289,17 @@ def frame_world_func(clearance_bounds: bool):
                     else:
                         mask = active_masks_out[tid, c]
                     if wp.static(clearance_bounds):
-                        m = float(0.0)  # the cluster's points moved at most m from where they were at the cache pose
-                        if mask != 0 and check_passive:
-                            m = dp_c + th_c * (wp.length(active_samples.center[c]) + active_samples.radius[c])
-                            if cluster_clearance_out[tid, c] - m > slack:
-                                mask = 0
+                        # the cluster's points are at most m from where they are at the reference pose, which
+                        # moved at most `shift` since the refresh
+                        m = float(0.0)
+                        shift = wp.float64(0.0)
+                        if mask != 0 and keep_passive:
+                            lever = wp.length(active_samples.center[c]) + active_samples.radius[c]
+                            m = dp_b + th_b * lever
+                            shift = odo_p + odo_th * wp.float64(lever)
+                            if check_passive:
+                                if wp.float64(cluster_clearance_out[tid, c]) - shift - wp.float64(m) > wp.float64(slack):
+                                    mask = 0
                     if mask != 0:
                         if wp.static(clearance_bounds):
                             lowest = float(SDF_FAR)
@@ -279,7 +308,7 @@ def frame_world_func(clearance_bounds: bool):
                                 # a skip by `continue`: a branch around the contact below would make Warp select the
                                 # whole implicit system once more per sample
                                 if check_passive:
-                                    if clearance_out[tid, i] - m > slack:
+                                    if wp.float64(clearance_out[tid, i]) - shift - wp.float64(m) > wp.float64(slack):
                                         lowest = wp.min(lowest, clearance_out[tid, i])
                                         continue
                             r = R * active_samples.points[i]
@@ -294,8 +323,9 @@ def frame_world_func(clearance_bounds: bool):
                                 touching += 1
                             if wp.static(clearance_bounds):
                                 if keep_passive:
-                                    clearance_out[tid, i] = phi - m
-                                    lowest = wp.min(lowest, phi - m)
+                                    bound = wp.float32(wp.float64(phi) - wp.float64(m) + shift)
+                                    clearance_out[tid, i] = bound
+                                    lowest = wp.min(lowest, bound)
                         if wp.static(clearance_bounds):
                             if keep_passive:
                                 cluster_clearance_out[tid, c] = lowest
@@ -314,20 +344,24 @@ def frame_world_func(clearance_bounds: bool):
                         mask = passive_masks_out[tid, c]
                     if wp.static(clearance_bounds):
                         m = float(0.0)
-                        if mask != 0 and check_active:
-                            # in A's frame a passive point moves by at most |dp| + angle |e - p|, and |e - p| is at
-                            # most its cluster's lever from the cache pose plus |dp|
-                            m = dp_c + th_c * (wp.length(passive_samples.center[c] - p_c) + passive_samples.radius[c]
-                                               + dp_c)
-                            if cluster_clearance_out[tid, nca + c] - m > slack:
-                                mask = 0
+                        shift = wp.float64(0.0)
+                        if mask != 0 and keep_active:
+                            # in A's frame a passive point moves by at most |dp| + angle |e - p|, and |e - p| is at most
+                            # its cluster's lever from the cache pose plus cache_pad, the farthest the part goes from
+                            # that pose before a refresh
+                            lever = wp.length(passive_samples.center[c] - p_c) + passive_samples.radius[c] + prm.cache_pad
+                            m = dp_b + th_b * lever
+                            shift = odo_p + odo_th * wp.float64(lever)
+                            if check_active:
+                                if wp.float64(cluster_clearance_out[tid, nca + c]) - shift - wp.float64(m) > wp.float64(slack):
+                                    mask = 0
                     if mask != 0:
                         if wp.static(clearance_bounds):
                             lowest = float(SDF_FAR)
                         for i in range(passive_samples.start[c], passive_samples.start[c + 1]):
                             if wp.static(clearance_bounds):
                                 if check_active:
-                                    if clearance_out[tid, na + i] - m > slack:
+                                    if wp.float64(clearance_out[tid, na + i]) - shift - wp.float64(m) > wp.float64(slack):
                                         lowest = wp.min(lowest, clearance_out[tid, na + i])
                                         continue
                             e = passive_samples.points[i]
@@ -342,8 +376,9 @@ def frame_world_func(clearance_bounds: bool):
                                 touching += 1
                             if wp.static(clearance_bounds):
                                 if keep_active:
-                                    clearance_out[tid, na + i] = phi - m
-                                    lowest = wp.min(lowest, phi - m)
+                                    bound = wp.float32(wp.float64(phi) - wp.float64(m) + shift)
+                                    clearance_out[tid, na + i] = bound
+                                    lowest = wp.min(lowest, bound)
                         if wp.static(clearance_bounds):
                             if keep_active:
                                 cluster_clearance_out[tid, nca + c] = lowest
@@ -401,6 +436,10 @@ def frame_world_func(clearance_bounds: bool):
         contact_count_out[tid] = touching
         coupling_wrench_out[tid] = wp.spatial_vector(coupled_f * scale, coupled_t * scale)
         clock_out[tid] = clock + prm.substeps
+        if wp.static(clearance_bounds):
+            bound_pose_out[tid] = Xb
+            odometer_out[tid, 0] = odo_p
+            odometer_out[tid, 1] = odo_th
 
     return wp.func(frame_world, name=f"frame_world_b{int(clearance_bounds)}", module=__name__)
 
@@ -442,11 +481,14 @@ def _frame_kernel(clearance_bounds: bool) -> wp.Kernel:
         clock_out: wp.array(dtype=wp.int32),
         clearance_out: wp.array2d(dtype=wp.float32),
         cluster_clearance_out: wp.array2d(dtype=wp.float32),
+        bound_pose_out: wp.array(dtype=wp.transform),
+        odometer_out: wp.array2d(dtype=wp.float64),
     ):
         frame(passive, active, active_samples, passive_samples, prm, coupling, f_h_in, target_q_in, target_qd_in,
               body_q_out, body_qd_out, status_out, contact_wrench_out, max_depth_out, contact_count_out, cache_pose_out,
               cache_valid_out, active_masks_out, passive_masks_out, coupling_wrench_out, anchor_s_out,
-              anchor_stamp_out, clock_out, clearance_out, cluster_clearance_out, wp.tid() + world_offset)
+              anchor_stamp_out, clock_out, clearance_out, cluster_clearance_out, bound_pose_out, odometer_out,
+              wp.tid() + world_offset)
 
     return wp.Kernel(frame_kernel, key=f"frame_kernel_b{int(clearance_bounds)}", module=wp.get_module(__name__))
 

@@ -137,6 +137,8 @@ class AssemblySim:
         self._clearance = wp.zeros((B, max(samples, 1)), dtype=wp.float32, device=d)
         clusters = self._active_samples.clusters + self._passive_samples.clusters
         self._cluster_clearance = wp.zeros((B, max(clusters, 1)), dtype=wp.float32, device=d)
+        self._bound_pose = wp.zeros(B, dtype=wp.transform, device=d)  # the bounds' reference and its odometers
+        self._odometer = wp.zeros((B, 2), dtype=wp.float64, device=d)
         # one recorded frame in export_state_kernel's (frames, B, 7) / (frames, B, 6) layout
         self._x = wp.zeros((1, B, 7), dtype=wp.float32, device=d)
         self._x_dot = wp.zeros((1, B, 6), dtype=wp.float32, device=d)
@@ -243,7 +245,8 @@ class AssemblySim:
                  self._step_params, self._coupling, f_h, self._target_q, self._target_qd],
                 [self._body_q, self._body_qd, self._status, self._wrench, self._depth, self._count, self._cache_pose,
                  self._cache_valid, self._active_masks, self._passive_masks, self._coupling_wrench, self._anchor_s,
-                 self._anchor_stamp, self._clock, self._clearance, self._cluster_clearance])
+                 self._anchor_stamp, self._clock, self._clearance, self._cluster_clearance, self._bound_pose,
+                 self._odometer])
 
     @property
     def chunks(self) -> list[tuple[int, int]]:
