@@ -11,8 +11,11 @@ from omegaconf import OmegaConf
 from assembly_common.pose import quat_mul
 from warp_assembly.demos.open_loop import push_wrench, wiggle_torque
 from warp_assembly.fuzz import task_from_config
+from warp_assembly.geometry.parts import Part, Primitive
 from warp_assembly.sim import AssemblySim
 from warp_assembly.sim.coupling import CouplingConfig
+from warp_assembly.sim.params import SimParams
+from warp_assembly.tasks.base import AssemblyTask, StartSampler
 
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "task"
@@ -62,3 +65,48 @@ def test_clearance_bounds_change_nothing(name, start_scale):
         # the bounds were kept where the SDFs allow them (boxes and cylinders; the mesh pair has none)
         kept = bool(sim._clearance.numpy().any())
         assert kept == bool(task.active.primitives or task.passive.primitives), name
+
+
+def test_bounds_when_samples_meet_another_primitive():
+    """A block slides along a floor into a step, backs off, is lifted clear, moved aside and brought down and
+    into the step again: its front's upper samples, far from the floor, meet the step, which a refresh adds to
+    their clusters' masks; bounds made against the floor alone must not skip them (a kernel that kept them across
+    that refresh diverged at frame 86), nor after the time away."""
+    mm = 1e-3
+    floor = Primitive("box", (80 * mm, 40 * mm, 10 * mm), (0.0, 0.0, -5 * mm))
+    step = Primitive("box", (10 * mm, 40 * mm, 30 * mm), (20 * mm, 0.0, 15 * mm))
+    task = AssemblyTask(name="step", passive=Part.from_primitives("floor_and_step", [floor, step], 1.5 * mm, 4 * mm),
+                        active=Part.from_primitives("block", [Primitive("box", (20 * mm, 20 * mm, 10 * mm), (0, 0, 0))],
+                                                    1.5 * mm, 4 * mm),
+                        sim_params=SimParams(), start=StartSampler())
+    B = 8
+    starts = torch.tensor([[-15 * mm, 0.0, 5.05 * mm, 1.0, 0.0, 0.0, 0.0]]).repeat(B, 1)
+    starts[:, 1] = torch.linspace(-5 * mm, 5 * mm, B)
+
+    def run(bounds: bool) -> list[torch.Tensor]:
+        sim = AssemblySim(task, B, threads=1, coupling=CouplingConfig(), clearance_bounds=bounds)
+        s = sim.reset(starts)
+        target = starts.clone()
+        out = []
+        for k in range(400):
+            if k < 120 or k >= 280:  # slide on the floor into the step's face (x = 15 mm; the block's front x + 10 mm)
+                target[:, 0] = torch.clamp(target[:, 0] + 0.25 * mm, max=5.5 * mm)
+                target[:, 2] = 4.95 * mm
+            elif k < 160:
+                target[:, 0] -= 0.5 * mm  # back off
+            elif k < 200:
+                target[:, 2] += 0.4 * mm  # up, clear of both
+            elif k < 240:
+                target[:, 1] += 0.2 * mm  # aside, far above
+            else:
+                target[:, 2] -= 0.4 * mm  # and down again
+            s = sim.step(torch.zeros(B, 6), target, torch.zeros(B, 6))
+            out.append(torch.cat([s.x, s.x_dot, s.contact_wrench, s.contacts[:, None].float(),
+                                  s.status[:, None].float()], dim=1))
+        return out
+
+    plain, bounded = run(False), run(True)
+    assert bool((plain[100][:, -2] > 0).all()) and bool((plain[-1][:, -1] == 0).all())  # in contact, none flagged
+    for k, (a, b) in enumerate(zip(plain, bounded)):
+        assert torch.equal(a, b), f"frame {k} differs"
+
