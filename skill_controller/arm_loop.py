@@ -48,8 +48,8 @@ F64 = torch.float64
 
 # the held part's frame code is the bulk of the kernel: compile it as warp_assembly's kernels are (no adjoints,
 # LLVM inlining raised; kernels.cpu_flags_with_inlining)
-wp.set_module_options({"enable_backward": False,
-                       "cpu_compiler_flags": cpu_flags_with_inlining(getattr(wp.config, "cpu_compiler_flags", None))})
+MODULE_OPTIONS = {"enable_backward": False,
+                  "cpu_compiler_flags": cpu_flags_with_inlining(getattr(wp.config, "cpu_compiler_flags", None))}
 
 
 @wp.struct
@@ -257,7 +257,9 @@ def _kernel(n: int, clearance_bounds: bool):
         data.wrench[b] = w_B
 
     key = f"skill_controller_arm_loop_n{n}_b{int(clearance_bounds)}"
-    return wp.Kernel(arm_loop, key=key, module=wp.get_module(f"skill_controller.arm_loop.{key}"))
+    module = wp.get_module(f"skill_controller.arm_loop.{key}")  # one per variant: another compiles alone
+    wp.set_module_options(MODULE_OPTIONS, module=module)
+    return wp.Kernel(arm_loop, key=key, module=module)
 
 
 def _wp(t: torch.Tensor, dtype=None) -> wp.array:
