@@ -24,7 +24,7 @@ def init_warp(verbose: bool = False) -> None:
     Warp writes to stderr while it starts (an error, an unexpected warning) is still shown, and an
     exception from the start propagates with that text printed first.
     """
-    wp.config.quiet = not verbose  # Warp < 1.12
+    wp.config.quiet = not verbose  # older Warp; ignored by 1.20, which logs by level
     if hasattr(wp, "LOG_WARNING"):  # newer Warp logs by level: warnings and errors still show when quiet
         wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING
     if verbose:
